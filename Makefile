@@ -1,0 +1,31 @@
+# petsccell: `make run` runs the main job, `make test` runs the tests.  Both set up
+# .venv first (PETSc/petsc4py built by pip once per machine, then taken from pip's cache).
+VENV   := .venv
+PY     := $(VENV)/bin/python
+CELL   := $(VENV)/bin/petsccell
+
+.PHONY: setup test test-fast run figures bench clean help
+
+help:
+	@echo "make run     main job: simplified-model polarization -> runs/simplified.{h5,png}"
+	@echo "make test    the test suite (pytest, includes 2-rank MPI tests)"
+	@echo "make figures regenerate every figure under runs/"
+	@echo "make bench   benchmark tables (benchmarks/)"
+
+setup:
+	@bash .ci/bootstrap.sh
+
+test: setup
+	$(PY) -m pytest -q
+
+run: setup
+	$(CELL) -options_file options/simplified.opts -cell_output runs/simplified.h5 -cell_plot
+
+figures: setup
+	$(PY) runs/make_figures.py
+
+bench: setup
+	$(PY) benchmarks/bench_simplified.py
+
+clean:
+	rm -rf runs/*.h5 .pytest_cache

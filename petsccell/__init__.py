@@ -1,0 +1,2 @@
+"""petsccell."""
+__version__ = "0.1.0"

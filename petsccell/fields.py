@@ -1,0 +1,45 @@
+"""Field declarations: one place for names, units, grids and roles.
+
+A model declares its grid fields (``Field``) and global unknowns (``Global``) once; the
+declarations drive the DMDA field names, the HDF5 datasets, the per-field tolerances and
+row scales, and the fieldsplit groups (``split``).
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+
+@dataclass(frozen=True)
+class Field:
+    name: str
+    unit: str
+    meaning: str
+    grid: str = "cell"            # "cell": N cell averages; "face": N+1 face values
+    kind: str = "differential"    # "differential" (has d/dt) | "algebraic"
+    split: str = ""               # fieldsplit group (defaults to the field name)
+
+    @property
+    def group(self) -> str:
+        return self.split or self.name
+
+
+@dataclass(frozen=True)
+class Global:
+    name: str
+    unit: str
+    meaning: str
+    split: str = ""
+
+    @property
+    def group(self) -> str:
+        return self.split or self.name
+
+
+def split_groups(fields, globals_):
+    """Ordered fieldsplit groups: name -> (field indices, global indices)."""
+    groups = {}
+    for i, f in enumerate(fields):
+        groups.setdefault(f.group, ([], []))[0].append(i)
+    for k, g in enumerate(globals_):
+        groups.setdefault(g.group, ([], []))[1].append(k)
+    return groups

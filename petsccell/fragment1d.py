@@ -1,0 +1,240 @@
+r"""The 1-D cell fragment of fixed length L in its own frame (Sec. 4 of the paper).
+
+Coordinates: y in [0, L] in the frame of the fragment (the paper's tilde variables);
+x = L is the front for v_b > 0.  Grid: N finite-volume cells of width h = L/N; cell
+fields (theta, integrins, ...) are cell averages, the network velocity relative to the
+cell, v~, lives on the N+1 faces y_j = j h (staggered).  DMDA point j holds cell j and
+face j (see petsccell.dae).
+
+Simplified model (Sec. 4.3), as one index-1 DAE for U = (theta, c_f, c_a, c_s, c_sa, v~; v_b):
+
+  theta_t + (theta v~)_y = R(theta)                                   (MassBalance)
+  c_f,t  = D_f c_f,yy + K_f                c_f = c_f0 at y = 0, L      (dtcf), u~ = 0
+  c_a,t  + (kappa v~ c_a)_y   = K_a        (zero inflow)               (dtca)
+  c_s,t  + (-v_b c_s)_y       = K_s        zero inflow at the front    (dtcs)
+  c_sa,t + (-v_b c_sa)_y      = K_sa       zero inflow at the front    (dtcsa)
+  0 = (mu theta v~_y)_y + S(theta)_y - Phi0 c_sa theta (kappa v~ + v_b)  (Stokes, varphi = 0)
+  v~ = 0 at y = 0, L                       (V == 0: no tip polymerization)
+  0 = int_0^L Phi0 c_sa theta (kappa v~ + v_b) dy                     (SubstrateForce, Phi_u = 0)
+
+with S = psi(theta) - sigma(theta) (Sec. 4.3 item 1; reading -cell_psi_form), the Bell
+factors evaluated on F_c = Phi0 theta v_c, v_c = kappa v~ + v_b, and a = a_max theta.
+
+Discretization: conservative finite volumes; first-order upwind fluxes (optionally
+smoothed, -cell_upwind_eps) for theta, c_a, c_s, c_sa; centred diffusion with the
+Dirichlet value c_f0 imposed at the tip faces (half-cell distance); Stokes on the dual
+cells around interior faces with mu theta at cell centres and the friction
+Phi0 (c_sa theta) averaged to the face; the force balance by the trapezoidal rule over
+faces with the same face friction (so that it is the discrete sum of the Stokes rows'
+right-hand sides).  Rows are scaled: transported fields by their typical magnitude,
+Stokes and Dirichlet rows by mu theta*/h^2 times a velocity scale, the v_b row by
+L Phi* times the velocity scale.
+"""
+from __future__ import annotations
+
+import numpy as np
+
+from . import ad, laws
+from .ad import lift, where
+from .dae import StencilDAE
+from .fields import Field, Global
+
+V_SCALE = 0.1   # um/min: typical network velocity, used for row scaling and tolerances
+
+
+class Fragment1D(StencilDAE):
+    """Shared pieces of the 1-D fragment models: geometry, transport and the integrin block."""
+
+    # ----------------------------------------------------------- geometry ----
+    def x_cells(self):
+        return (np.arange(self.N) + 0.5) * self.P.h
+
+    def x_faces(self):
+        return np.arange(self.N + 1) * self.P.h
+
+    def masks(self):
+        j, N = self.j, self.N
+        return dict(cell=j < N, left=j == 0, right=j == N, inner=(j >= 1) & (j <= N - 1),
+                    last_cell=j == N - 1)
+
+    def in_domain(self, U):
+        th = U.arr[:, self.fidx["theta"]]
+        return bool(np.all(np.isfinite(U.arr)) and np.all((th > 0.0) & (th < 1.0)))
+
+    # ----------------------------------------------------------- operators ----
+    def divergence(self, c, cm, cp, w0, w1, m, flux_left=0.0, flux_right=0.0, outside=None):
+        """(flux at face j+1 - flux at face j)/h for cell j with upwind fluxes of c at face
+        velocities w0 (face j) and w1 (face j+1).  At the tip faces the flux is
+        ``flux_left``/``flux_right`` (given), unless ``outside`` is given: then the
+        upwind flux with that outside value (zero inflow for outside = 0)."""
+        eps = self.P.upwind_eps
+        fl = ad.upwind_flux(w0, cm, c, eps)
+        fr = ad.upwind_flux(w1, c, cp, eps)
+        if outside is None:
+            fl = where(m["left"], flux_left, fl)
+            fr = where(m["last_cell"], flux_right, fr)
+        else:
+            fl = where(m["left"], ad.upwind_flux(w0, outside, c, eps), fl)
+            fr = where(m["last_cell"], ad.upwind_flux(w1, c, outside, eps), fr)
+        return (fr - fl) / self.P.h
+
+    def diffusion(self, c, cm, cp, D, c_tip, m):
+        """(D c_y)_y on cell j with Dirichlet value c_tip at both tip faces (half-cell)."""
+        h = self.P.h
+        ql = where(m["left"], D * (c - c_tip) / (0.5 * h), D * (c - cm) / h)   # D c_y at face j
+        qr = where(m["last_cell"], D * (c_tip - c) / (0.5 * h), D * (cp - c) / h)
+        return (qr - ql) / h
+
+    def face_friction(self, U, m):
+        """Phi = Phi0 c_sa theta at faces: mean of the two cells, one-sided at the tips."""
+        P = self.P
+        ph0 = U.C("c_sa") * U.C("theta")
+        phm = U.C("c_sa", -1) * U.C("theta", -1)
+        return P.Phi0 * where(m["left"], ph0, where(m["right"], phm, 0.5 * (ph0 + phm)))
+
+    def trapezoid_weights(self, m):
+        h = self.P.h
+        return np.where(m["left"] | m["right"], 0.5 * h, h)
+
+    def integrin_rows(self, U, Ud, m, vc_cell, sc, w_a, w_s):
+        """Residual rows of the four integrin states on the cells.
+
+        vc_cell: cortical velocity v_c at the cell centres (lab frame, for F_c); w_a: face
+        velocities of c_a in the cell frame (faces j, j+1); w_s: frame velocity of the
+        substrate-bound states (-v_b)."""
+        P = self.P
+        th = U.C("theta")
+        a = P.a_max * th
+        F_c = P.Phi0 * th * vc_cell
+        cf, ca, cs, csa = U.C("c_f"), U.C("c_a"), U.C("c_s"), U.C("c_sa")
+        (Kf, Ka, Ks, Ksa), dK = laws.integrin_kinetics(ad.value(cf), ad.value(ca), ad.value(cs),
+                                                       ad.value(csa), ad.value(a), ad.value(F_c), P)
+        args = (cf, ca, cs, csa, a, F_c)
+        names = ("c_f", "c_a", "c_s", "c_sa", "a", "F")
+        K = [lift((Kv,) + tuple(d[nm] for nm in names), *args) for Kv, d in zip((Kf, Ka, Ks, Ksa), dK)]
+        rows = {}
+        rows["c_f"] = Ud.C("c_f") - self.diffusion(cf, U.C("c_f", -1), U.C("c_f", 1), P.D_f, P.c_f0, m) - K[0]
+        rows["c_a"] = Ud.C("c_a") + self.divergence(ca, U.C("c_a", -1), U.C("c_a", 1), w_a[0], w_a[1], m,
+                                                    outside=0.0) - K[1]
+        rows["c_s"] = Ud.C("c_s") + self.divergence(cs, U.C("c_s", -1), U.C("c_s", 1), w_s, w_s, m,
+                                                    outside=0.0) - K[2]
+        rows["c_sa"] = Ud.C("c_sa") + self.divergence(csa, U.C("c_sa", -1), U.C("c_sa", 1), w_s, w_s, m,
+                                                      outside=0.0) - K[3]
+        for name in ("c_f", "c_a", "c_s", "c_sa"):
+            rows[name] = rows[name] / sc[name]
+        return rows
+
+    def inert(self, U, name, sc, ref):
+        """Row of an unused cell slot at the last DMDA point: (u - ref)/scale = 0."""
+        return (U.C(name) - ref) / sc[name]
+
+
+class SimplifiedFragment(Fragment1D):
+    """Sec. 4.3: myosin slaved to theta, varphi = Phi_u = 0, no tip polymerization (V = 0)."""
+
+    FIELDS = (
+        Field("theta", "1", "F-actin volume fraction", split="actin"),
+        Field("c_f", "1/um^2", "free integrin", split="integrin"),
+        Field("c_a", "1/um^2", "actin-bound integrin", split="integrin"),
+        Field("c_s", "1/um^2", "substrate-bound integrin", split="integrin"),
+        Field("c_sa", "1/um^2", "substrate- and actin-bound integrin", split="integrin"),
+        Field("v", "um/min", "network velocity relative to the cell, on faces", grid="face",
+              kind="algebraic", split="flow"),
+    )
+    GLOBALS = (Global("v_b", "um/min", "migration speed of the fragment", split="flow"),)
+    stencil_width = 1
+
+    def __init__(self, P, comm=None):
+        self.eq = self.homogeneous_equilibrium(P)
+        super().__init__(P, comm)
+
+    # ---------------------------------------------------------- equilibrium ----
+    @staticmethod
+    def homogeneous_equilibrium(P):
+        th = laws.assembly_equilibrium(P)
+        cf, ca, cs, csa = laws.integrin_equilibrium(P.a_max * th, P)
+        return {"theta": th, "c_f": cf, "c_a": ca, "c_s": cs, "c_sa": csa, "v": 0.0, "v_b": 0.0}
+
+    def field_scales(self):
+        e = self.eq
+        c = max(self.P.c_f0, 1e-12)
+        return {"theta": e["theta"], "c_f": c, "c_a": max(e["c_a"], c), "c_s": max(e["c_s"], c),
+                "c_sa": max(e["c_sa"], c), "v": V_SCALE, "v_b": V_SCALE}
+
+    def initial_fields(self):
+        """Homogeneous equilibrium plus the signed perturbation of theta:
+        theta(y) = theta* (1 + A sin(pi (y/L - 1/2))), A = -cell_perturb_amp (A > 0: more
+        actin towards the front y = L); other fields at their homogeneous values."""
+        P, e = self.P, self.eq
+        x = np.append(self.x_cells(), P.L)            # last entry: inert slot of point N
+        f = {name: np.full(self.npts, e[name]) for name in ("theta", "c_f", "c_a", "c_s", "c_sa")}
+        f["theta"] = e["theta"] * (1.0 + P.perturb_amp * np.sin(np.pi * (x / P.L - 0.5)))
+        f["theta"][-1] = e["theta"]
+        f["v"] = np.zeros(self.npts)
+        return f, {"v_b": 0.0}
+
+    def initial_state(self, X):
+        f, g = self.initial_fields()
+        self.scatter_from(f, g, X)
+
+    # ------------------------------------------------------------- residual ----
+    def residual(self, t, U, Ud):
+        P, sc, m = self.P, self.field_scales(), self.masks()
+        h = P.h
+        th, thm = U.C("theta"), U.C("theta", -1)
+        v0, v1, vm = U.C("v"), U.C("v", 1), U.C("v", -1)
+        vb = U.G("v_b")
+        kap = P.kappa
+        rows = {}
+
+        # F-actin mass balance (MassBalance): zero flux at the tips (v~ = 0 there)
+        R = lift(laws.assembly(ad.value(th), P), th)
+        div = self.divergence(th, thm, U.C("theta", 1), v0, v1, m)
+        rows["theta"] = where(m["cell"], (Ud.C("theta") + div - R) / sc["theta"],
+                              self.inert(U, "theta", sc, self.eq["theta"]))
+
+        # integrins (dtcf)-(dtcsa); v_c = kappa v~ + v_b at cell centres
+        vc_cell = kap * 0.5 * (v0 + v1) + vb
+        irows = self.integrin_rows(U, Ud, m, vc_cell, sc, (kap * v0, kap * v1), -vb)
+        for name, r in irows.items():
+            rows[name] = where(m["cell"], r, self.inert(U, name, sc, self.eq[name]))
+
+        # Stokes (varphi = 0 so p is constant and drops out) on the dual cell of face j
+        S0 = lift(laws.stress_simplified(ad.value(th), P), th)
+        Sm = lift(laws.stress_simplified(ad.value(thm), P), thm)
+        Phi = self.face_friction(U, m)
+        vc_face = kap * v0 + vb
+        stokes = (P.mu * th * (v1 - v0) - P.mu * thm * (v0 - vm)) / h**2 + (S0 - Sm) / h - Phi * vc_face
+        dscale = P.mu * sc["theta"] / h**2 * sc["v"]
+        rows["v"] = where(m["inner"], stokes / dscale, -2.0 * v0 / sc["v"])   # v~ = 0 at the tips
+
+        # force balance (SubstrateForce with Phi_u = 0): int Phi0 c_sa theta v_c = 0
+        wts = self.trapezoid_weights(m)
+        gscale = P.L * P.Phi0 * sc["c_sa"] * sc["theta"] * sc["v"]
+        grows = {"v_b": wts * Phi * vc_face / gscale}
+        return rows, grows
+
+    # ------------------------------------------------------------ diagnostics ----
+    def diagnostic_layout(self):
+        N = self.N
+        return {"force/F": ((N + 1,), "Pa/um"), "force/F_c": ((N,), "Pa um"),
+                "diagnostics/force_balance": ((), "Pa"), "diagnostics/actin_mass": ((), "um"),
+                "diagnostics/actin_assembly": ((), "um/min")}
+
+    def diagnostics(self, f, g):
+        """Derived output from full arrays (rank 0): traction on faces, F_c on cells."""
+        P = self.P
+        th, csa, v = f["theta"][:-1], f["c_sa"][:-1], f["v"]
+        vb = g["v_b"]
+        ph = P.Phi0 * csa * th
+        phf = np.concatenate([[ph[0]], 0.5 * (ph[1:] + ph[:-1]), [ph[-1]]])
+        F = phf * (P.kappa * v + vb)                                 # Pa/um on faces
+        vc = P.kappa * 0.5 * (v[1:] + v[:-1]) + vb
+        w = np.full(self.N + 1, P.h)
+        w[0] = w[-1] = 0.5 * P.h
+        return {"force/F": F, "force/F_c": P.Phi0 * th * vc, "diagnostics/force_balance": np.sum(w * F),
+                "diagnostics/actin_mass": np.sum(P.h * th),
+                "diagnostics/actin_assembly": np.sum(P.h * laws.assembly(th, P)[0])}
+
+
+MODELS = {"simplified": SimplifiedFragment}

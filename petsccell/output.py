@@ -1,0 +1,86 @@
+"""HDF5 output written as the run goes (rank 0, h5py in SWMR mode).
+
+Contract (later issues and users rely on it):
+  /t (n,) min                          /v_b (n,) um/min
+  /x (N,) cell centres in the cell frame, um      /x_faces (N+1,) um
+  /fields/<name> (n, N) for each cell field; /fields/v (n, N+1) on the faces
+  /force/F (n, N+1) traction Phi0 c_sa theta v_c on the faces, Pa/um; /force/F_c (n, N) Pa um
+  /diagnostics/<name> (n,) scalar diagnostics (force_balance, actin_mass, ...)
+  /run/finished (0/1), /run/stats (k,) with names in its attribute 'names'
+  root attributes: every parameter value, the readings, units, versions, command line.
+Every record is flushed; the file is in SWMR mode, so a killed run leaves a readable
+file holding every record written before the kill.
+"""
+from __future__ import annotations
+
+import json
+import os
+
+import numpy as np
+
+
+class RunWriter:
+    def __init__(self, path, model, attrs, stats_names=()):
+        import h5py
+        self.path = path
+        d = os.path.dirname(os.path.abspath(path))
+        os.makedirs(d, exist_ok=True)
+        f = h5py.File(path, "w", libver="latest")
+        for k, v in attrs.items():
+            f.attrs[k] = v if not isinstance(v, (dict, list, tuple)) else json.dumps(v)
+        N = model.N
+        f.create_dataset("x", data=model.x_cells())
+        f.create_dataset("x_faces", data=model.x_faces())
+        f["x"].attrs["unit"] = "um"
+        f["x_faces"].attrs["unit"] = "um"
+        self.f = f
+        self.ds = {}
+        self._mk("t", (), "min")
+        self._mk("v_b", (), "um/min")
+        for fl in model.fields:
+            n = N + 1 if fl.grid == "face" else N
+            self._mk("fields/" + fl.name, (n,), fl.unit, fl.meaning)
+        for name, (shape, unit) in model.diagnostic_layout().items():
+            self._mk(name, shape, unit)
+        self.diag_names = list(model.diagnostic_layout())
+        self.f.create_dataset("run/finished", data=np.int64(0))
+        self.stats_names = list(stats_names)
+        st = self.f.create_dataset("run/stats", data=np.full(len(self.stats_names), np.nan))
+        st.attrs["names"] = json.dumps(self.stats_names)
+        self.f.swmr_mode = True
+        self.n = 0
+        self.model = model
+
+    def _mk(self, name, shape, unit, meaning=""):
+        ds = self.f.create_dataset(name, shape=(0,) + shape, maxshape=(None,) + shape,
+                                   chunks=(64,) + shape, dtype="f8")
+        ds.attrs["unit"] = unit
+        if meaning:
+            ds.attrs["meaning"] = meaning
+        self.ds[name] = ds
+
+    def _append(self, name, val):
+        ds = self.ds[name]
+        ds.resize(self.n + 1, axis=0)
+        ds[self.n] = val
+
+    def write(self, t, fields, globals_, diag):
+        self._append("t", t)
+        self._append("v_b", globals_["v_b"])
+        for fl in self.model.fields:
+            a = fields[fl.name]
+            self._append("fields/" + fl.name, a if fl.grid == "face" else a[:-1])
+        for name in self.diag_names:
+            self._append(name, diag[name])
+        self.n += 1
+        self.f.flush()
+
+    def finish(self, stats):
+        self.f["run/stats"][...] = np.array([stats.get(k, np.nan) for k in self.stats_names], dtype=float)
+        self.f["run/finished"][()] = 1
+        self.f.flush()
+
+    def close(self):
+        if self.f is not None:
+            self.f.close()
+            self.f = None

@@ -1,0 +1,376 @@
+"""Every parameter of petsccell once: symbol, default, unit, meaning, bounds.
+
+The paper's parameter table (tab:parameter) and the Sec. 4.2/4.3 text are the source of
+the defaults.  Every place where the printed model is ambiguous or inconsistent is a
+*reading*: an option with named choices (``-cell_<reading> <choice>``), so a run can
+be made "as printed" or "as read".  Options are read here and nowhere else
+(``from_options``); derived rates (alpha^+ = gamma^+ = Adh0*alpha, ...) are computed in
+one place (``derive``).  No PETSc import at module level: ``Params`` can be built from a
+plain dict for tests.
+
+Units throughout: um (micrometre), min, uM (micromolar), Pa.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from types import SimpleNamespace
+
+
+class ParamError(ValueError):
+    """Bad user input: the CLI prints the message as one line and exits non-zero."""
+
+
+@dataclass(frozen=True)
+class Param:
+    name: str            # option name without the -cell_ prefix
+    default: object      # number / str / bool, or dict {reading_choice: value}
+    unit: str
+    meaning: str
+    kind: str = "real"   # real | int | str | bool
+    bounds: str = "nonneg"  # nonneg | pos | unit_open (0,1) | unit_closed [0,1] | any | int>=K
+    group: str = "model"
+    depends: str = ""    # name of the reading that selects the default (if default is a dict)
+    choices: tuple = ()  # for kind == "str"
+
+
+@dataclass(frozen=True)
+class Reading:
+    name: str
+    choices: dict        # choice -> one-line description
+    default: str
+    item: str            # where in the paper / note
+    meaning: str
+    printed: str = ""    # the choice that is "the model as printed"
+
+
+# --------------------------------------------------------------------------------------
+# Readings of the paper (see ../shared/notes/paper-readings.md and docs/model.md)
+# --------------------------------------------------------------------------------------
+READINGS = [
+    Reading("R_scale",
+            {"printed": "R = (k_on a_g - k_off) B - r theta as printed (no zero in (0,1))",
+             "amax": "assembly term divided by a_max (still no zero in (0,1))",
+             "amax2": "assembly term divided by a_max^2 (theta* ~ 0.074 at Arp0 = 10)"},
+            "amax2", "eq. (Assembly); note item 1",
+            "scale of the F-actin assembly term in R(theta)", printed="printed"),
+    Reading("pi0",
+            {"text": "pi0^f = pi0^c = 5 Pa/uM (Sec. 4.2 text)",
+             "table": "pi0^f = pi0^c = 0.0125 Pa/uM (parameter table)"},
+            "text", "Sec. 4.2 item 2 vs tab:parameter; note item 2",
+            "tip polymerization pressure coefficients", printed="table"),
+    Reading("kappa",
+            {"text": "kappa = 1 (Sec. 4.2 item 3: v_c = v)",
+             "table": "kappa = 0.5 (parameter table)"},
+            "text", "Sec. 4.2 item 3 vs tab:parameter; note item 4",
+            "cortical slip parameter in v_c = kappa v~ + v_b", printed="table"),
+    Reading("psi_form",
+            {"exp": "psi = psi~0 theta^2 exp(-2 theta/theta_opt) (Sec. 4.3 item 1)",
+             "hill": "psi = psi^ theta^2/(1 + theta^2/theta_opt^2) (eq. ContractionTheta)"},
+            "exp", "Sec. 4.3 item 1, eq. (ContractionTheta); note item 7",
+            "contractile stress law of the simplified model", printed="exp"),
+    Reading("psi_scale",
+            {"table": "psi~0 = 0.625 Pa (parameter table)",
+             "eq": "psi0 alpha_m m_f0/(a_max delta_m0) = 3.4e-5 Pa (eq. ContractionTheta as printed)",
+             "consistent": "psi0 alpha_m m_f0 a_max/delta_m0 = 21.7 Pa (dimensionally consistent)"},
+            "consistent", "tab:parameter vs eq. (ContractionTheta); note item 7",
+            "coefficient of the simplified contractile stress", printed="table"),
+    Reading("stress_scale",
+            {"one": "stress parameters (psi0, sigma0, mu, varphi, Phi0) as in the table",
+             "x400": "psi0, sigma0, mu, varphi, Phi0 in units of 400 Pa (the pi0 text/table ratio)"},
+            "one", "note item 9", "scale of the table's stress parameters (full model)",
+            printed="one"),
+    Reading("force_sign",
+            {"zeroforce": "Phi_u L v_b = -int Phi v_c (eqs. ZeroForce, Tension_u)",
+             "printed": "Phi_u L v_b = +int Phi v_c (eq. SubstrateForce as printed)"},
+            "zeroforce", "eq. (SubstrateForce) vs (ZeroForce); note structure section",
+            "sign of the substrate force balance (full model)", printed="printed"),
+    Reading("tip_resistance",
+            {"literal": "mu_Gamma evaluated with m_b = 0 at the inflow face, numbers in uM",
+             "cell": "mu_Gamma evaluated with the boundary cell's m_b"},
+            "literal", "eq. (Polymerization); note item 3",
+            "where m_b is taken in the tip resistance (full model)", printed="literal"),
+    Reading("tip_theta",
+            {"fixed": "inflow theta at a polymerizing tip is -cell_theta_in",
+             "cell": "inflow theta is the boundary cell's theta"},
+            "fixed", "note item 5", "F-actin volume fraction carried in at a polymerizing tip",
+            printed="cell"),
+]
+READING_BY_NAME = {r.name: r for r in READINGS}
+
+# --------------------------------------------------------------------------------------
+# Parameters.  Table values unless stated; 'depends' names the reading that picks the default.
+# --------------------------------------------------------------------------------------
+_M = "model"
+PARAMS = [
+    # F-actin assembly, eqs. (Assembly), (BarbedEnds)
+    Param("a_g", 30.0, "uM", "G-actin concentration"),
+    Param("a_max", 800.0, "uM", "maximal F-actin concentration (a = theta a_max)", bounds="pos"),
+    Param("k_on", 696.0, "1/(min uM)", "polymerization rate at barbed ends"),
+    Param("k_off", 258.0, "1/min", "depolymerization rate at barbed ends"),
+    Param("omega", 1250.0, "1/min", "capping rate", bounds="pos"),
+    Param("r", 0.2, "1/min", "lumped F-actin disassembly rate"),
+    Param("epsilon", 0.75, "1/min", "basal nucleation rate"),
+    Param("Arp0", 10.0, "uM", "activated Arp2/3 concentration"),
+    Param("nu_a", 60.0, "1/(min uM)", "Arp2/3-induced nucleation rate (nu0 = nu_a Arp0)"),
+    Param("K_a", 3.0, "uM", "half-saturation concentration for nucleation", bounds="pos"),
+    # myosin, eqs. (dtmf), (dtmb), (delta-m)
+    Param("m_f0", 10.0, "uM", "reservoir concentration of free myosin-II"),
+    Param("D_m", 0.5, "um^2/min", "free myosin diffusivity"),
+    Param("alpha_m", 0.5, "1/(min uM)", "F-actin binding rate of myosin-II"),
+    Param("delta_m0", 3.0, "1/min", "dissociation rate of bound myosin-II", bounds="pos"),
+    Param("a_opt", 40.0, "uM", "optimal F-actin concentration for myosin binding", bounds="pos"),
+    # integrins, eqs. (dtcf)-(dtcsa)
+    Param("c_f0", 50.0, "1/um^2", "free integrin reservoir at the tips (Dirichlet value)"),
+    Param("D_f", 0.5, "um^2/min", "free integrin diffusivity", bounds="pos"),
+    Param("Adh0", 3.0, "1", "available substrate sites per integrin (alpha^+ = gamma^+ = Adh0 alpha)"),
+    Param("Talin", 0.0125, "1", "F-actin association factor (beta0^+ = delta0^+ = alpha Talin)"),
+    Param("Fifactor", 50.0, "1", "focal complex factor (beta0^- = alpha/Fifactor)", bounds="pos"),
+    Param("Fefactor", 50.0, "1", "focal adhesion factor (gamma0^- = alpha/Fefactor)", bounds="pos"),
+    Param("alpha", 5.0, "1/min", "integrin base rate (alpha^- = delta^- = alpha)"),
+    Param("rho_beta", 11.7, "1/(Pa um)", "Bell rupture coefficient, F-actin link"),
+    Param("rho_gamma", 11.7, "1/(Pa um)", "Bell rupture coefficient, substrate link"),
+    # mechanics, eqs. (Stokes), (Darcy), (Stress)-(Swelling)
+    Param("psi0", 0.0163, "Pa/uM", "contractile stress per bound myosin (psi = psi0 theta m_b)"),
+    Param("psi0_tilde", {"table": 0.625, "eq": None, "consistent": None}, "Pa",
+          "simplified contractility coefficient (default from -cell_psi_scale)", depends="psi_scale"),
+    Param("sigma0", 0.125, "Pa", "swelling pressure strength (sigma = sigma0 |ln(1-theta)|)"),
+    Param("mu", 0.625, "Pa min", "viscosity of the F-actin phase (mu theta)", bounds="pos"),
+    Param("kappa", {"text": 1.0, "table": 0.5}, "1", "cortical slip parameter (default from -cell_kappa_reading)",
+          bounds="unit_closed", depends="kappa"),
+    Param("varphi", 2.0, "Pa min/um^2", "network-solvent drag coefficient (full model)"),
+    Param("Phi0", 0.02, "Pa min", "friction per actin-substrate bound integrin (Phi = Phi0 c_sa theta)"),
+    Param("Phi_u_coef", 6.0, "Pa min/um^2", "membrane friction per unit Adh0 (Phi_u = Adh0 Phi_u_coef; full model)"),
+    Param("L", 10.0, "um", "fragment length", bounds="pos"),
+    # tip (Sec. 3 boundary pressures; Sec. 4.2 text), full model
+    Param("pi0_f", {"text": 5.0, "table": 0.0125}, "Pa/uM", "ratchet polymerization pressure coefficient",
+          depends="pi0"),
+    Param("pi0_c", {"text": 5.0, "table": 0.0125}, "Pa/uM", "clamp-motor polymerization pressure coefficient",
+          depends="pi0"),
+    Param("kappa_Gamma", 0.5, "1", "tip curvature weight of membrane tension", bounds="unit_closed"),
+    Param("alpha0_f", 2.0, "1", "exposed barbed ends per Arp2/3 (a^f = alpha0_f Arp0 a^F/(K_a + a^F))"),
+    Param("A", 50.0, "uM", "total F-actin binding sites at the tip (a^B pseudo-equilibrium)", bounds="pos"),
+    Param("K", 158.1, "uM", "dissociation constant of tip binding (a^B)", bounds="pos"),
+    Param("ac_ratio", 0.1, "1", "clamp-bound fraction a^c/a^B", bounds="unit_closed"),
+    Param("mu_Gamma0", 0.1, "Pa min/um", "tip resistance mu_Gamma(m_b) = mu_Gamma0 (1 + mu_Gamma_mb m_b)"),
+    Param("mu_Gamma_mb", 45.0, "1/uM", "myosin enhancement of the tip resistance"),
+    Param("tau0", 25.0, "Pa", "minimal tip membrane tension"),
+    Param("theta_in", 0.05, "1", "inflow theta at a polymerizing tip (-cell_tip_theta fixed)",
+          bounds="unit_open"),
+    # --- configuration and numerics -------------------------------------------------
+    Param("model", "simplified", "", "configuration", kind="str", group="run",
+          choices=("simplified",)),
+    Param("N", 100, "", "number of finite-volume cells on [0, L]", kind="int", bounds="int>=8",
+          group="numerics"),
+    Param("upwind_eps", 0.0, "um/min", "smoothing of |w| in upwind fluxes (0: exact upwind)",
+          group="numerics"),
+    Param("bell_eps", 0.0, "Pa um", "smoothing of |F_c| in the Bell factors (0: exact |F_c|)",
+          group="numerics"),
+    Param("jac", "analytic", "", "Jacobian: analytic | fd (finite differences, colored)", kind="str",
+          group="numerics", choices=("analytic", "fd")),
+    Param("t_final", 200.0, "min", "final time (same as -ts_max_time; the latter wins)", group="run"),
+    Param("perturb_amp", 0.05, "1", "signed relative amplitude of the initial theta perturbation "
+          "(>0: more actin towards the front x = L)", bounds="any", group="run"),
+    Param("output", "", "", "HDF5 output file (default runs/<options-file-stem or model>.h5)",
+          kind="str", group="output"),
+    Param("output_dt", 1.0, "min", "output interval", bounds="pos", group="output"),
+    Param("progress", 2.0, "s", "wall-clock interval of progress lines (0: off)", group="output"),
+    Param("steady_tol", 0.0, "1/min", "stop when max |dU/dt|/scale < tol on 2 consecutive steps (0: off)",
+          group="run"),
+    Param("plot", False, "", "write a PNG of v_b(t) and final profiles next to the output",
+          kind="bool", group="output"),
+]
+PARAM_BY_NAME = {p.name: p for p in PARAMS}
+
+# reading options are spelled -cell_<name>; a reading that shares its name with a parameter
+# (kappa) is spelled -cell_<name>_reading.
+def reading_option(r: Reading) -> str:
+    return r.name + "_reading" if r.name in PARAM_BY_NAME else r.name
+
+
+READING_OPTION = {reading_option(r): r for r in READINGS}
+KNOWN_OPTIONS = set(PARAM_BY_NAME) | set(READING_OPTION)
+
+# parameters that must lie in (0,1) / [0,1] are tagged by bounds; rate-like parameters are >= 0.
+
+
+def _check_bounds(p: Param, v):
+    b = p.bounds
+    if p.kind == "str":
+        if p.choices and v not in p.choices:
+            raise ParamError(f"-cell_{p.name}: '{v}' is not one of {', '.join(p.choices)}")
+        return
+    if p.kind == "bool":
+        return
+    if not (isinstance(v, (int, float)) and math.isfinite(v)):
+        raise ParamError(f"-cell_{p.name}: value {v!r} is not a finite number")
+    if b == "nonneg" and v < 0:
+        raise ParamError(f"-cell_{p.name} = {v:g} [{p.unit}] must be >= 0 ({p.meaning})")
+    if b == "pos" and v <= 0:
+        raise ParamError(f"-cell_{p.name} = {v:g} [{p.unit}] must be > 0 ({p.meaning})")
+    if b == "unit_open" and not (0.0 < v < 1.0):
+        raise ParamError(f"-cell_{p.name} = {v:g} must lie in (0, 1) ({p.meaning})")
+    if b == "unit_closed" and not (0.0 <= v <= 1.0):
+        raise ParamError(f"-cell_{p.name} = {v:g} must lie in [0, 1] ({p.meaning})")
+    if b.startswith("int>="):
+        k = int(b[5:])
+        if v < k:
+            raise ParamError(f"-cell_{p.name} = {v} is too small: at least {k} cells are needed")
+
+
+class Params(SimpleNamespace):
+    """Resolved parameter set: attributes are the parameter names (table values, possibly
+    overridden), the chosen readings (``P.readings[name]``) and the derived quantities
+    (``derive``).  Plain Python floats/strings; no PETSc."""
+
+    def as_attrs(self) -> dict:
+        d = {k: v for k, v in vars(self).items() if k not in ("readings", "explicit")}
+        d.update({f"reading:{k}": v for k, v in self.readings.items()})
+        return d
+
+
+def default_value(p: Param, readings: dict):
+    if p.depends:
+        return p.default[readings[p.depends]]
+    return p.default
+
+
+def build(values: dict | None = None, readings: dict | None = None) -> Params:
+    """Build a validated, derived parameter set from plain dicts (used by tests and by
+    ``from_options``).  ``values`` maps parameter names to values, ``readings`` reading
+    names to choices."""
+    values = dict(values or {})
+    readings = dict(readings or {})
+    rd = {}
+    for r in READINGS:
+        ch = readings.pop(r.name, r.default)
+        if ch not in r.choices:
+            raise ParamError(f"-cell_{reading_option(r)}: '{ch}' is not one of {', '.join(r.choices)}")
+        rd[r.name] = ch
+    if readings:
+        raise ParamError(f"unknown reading(s): {', '.join(readings)}")
+    P = Params(readings=rd, explicit=sorted(values))
+    for p in PARAMS:
+        v = values.pop(p.name) if p.name in values else default_value(p, rd)
+        if v is not None:
+            if p.kind == "real":
+                v = float(v)
+            elif p.kind == "int":
+                v = int(v)
+            _check_bounds(p, v)
+        setattr(P, p.name, v)
+    if values:
+        raise ParamError(f"unknown parameter(s): {', '.join('-cell_' + k for k in values)}")
+    derive(P)
+    return P
+
+
+def derive(P: Params) -> Params:
+    """Derived rates and coefficients: computed here and only here."""
+    P.theta_opt = P.a_opt / P.a_max                      # optimal volume fraction
+    P.nu0 = P.nu_a * P.Arp0                              # Arp2/3-induced branching rate [1/min]
+    P.alpha_plus = P.gamma_plus = P.Adh0 * P.alpha       # [1/min]
+    P.alpha_minus = P.delta_minus = P.alpha              # [1/min]
+    P.beta0_plus = P.delta0_plus = P.alpha * P.Talin     # [1/(min uM)]
+    P.beta0_minus = P.alpha / P.Fifactor                 # [1/min]
+    P.gamma0_minus = P.alpha / P.Fefactor                # [1/min]
+    P.Phi_u = P.Adh0 * P.Phi_u_coef                      # [Pa min/um^2]
+    P.R_factor = {"printed": 1.0, "amax": 1.0 / P.a_max, "amax2": 1.0 / P.a_max**2}[P.readings["R_scale"]]
+    if P.psi0_tilde is None:   # simplified contractility coefficient from eq. (ContractionTheta)
+        base = P.psi0 * P.alpha_m * P.m_f0 / P.delta_m0
+        P.psi0_tilde = base / P.a_max if P.readings["psi_scale"] == "eq" else base * P.a_max
+    P.h = P.L / P.N                                      # cell width [um]
+    return P
+
+
+# --------------------------------------------------------------------------------------
+# PETSc options: the one place where options are read
+# --------------------------------------------------------------------------------------
+PREFIX = "cell_"
+
+
+def from_options(opts=None) -> Params:
+    """Read every -cell_ option from the PETSc options database, reject unknown ones."""
+    if opts is None:
+        from petsc4py import PETSc
+        opts = PETSc.Options()
+    given = {k[len(PREFIX):]: v for k, v in opts.getAll().items() if k.startswith(PREFIX)}
+    for k in given:               # mark as used, so that PETSc's -options_left does not list them
+        opts.getString(PREFIX + k, "")
+    unknown = sorted(set(given) - KNOWN_OPTIONS)
+    if unknown:
+        hint = ""
+        import difflib
+        close = difflib.get_close_matches(unknown[0], sorted(KNOWN_OPTIONS), n=1)
+        if close:
+            hint = f" (did you mean -cell_{close[0]}?)"
+        raise ParamError(f"unknown option -cell_{unknown[0]}{hint}; 'petsccell -help' lists them")
+    readings = {}
+    for opt, r in READING_OPTION.items():
+        if opt in given:
+            readings[r.name] = str(given[opt]).strip()
+    values = {}
+    for p in PARAMS:
+        if p.name not in given:
+            continue
+        raw = "" if given[p.name] is None else str(given[p.name]).strip()
+        values[p.name] = _parse(p, raw)
+    return build(values, readings)
+
+
+def _parse(p: Param, raw: str):
+    if p.kind == "str":
+        return raw
+    if p.kind == "bool":
+        s = raw.lower()
+        if s in ("", "1", "true", "yes", "on"):
+            return True
+        if s in ("0", "false", "no", "off"):
+            return False
+        raise ParamError(f"-cell_{p.name}: '{raw}' is not a boolean")
+    if raw == "":
+        raise ParamError(f"-cell_{p.name} needs a value [{p.unit}]")
+    try:
+        v = float(raw)
+    except ValueError:
+        raise ParamError(f"-cell_{p.name}: '{raw}' is not a number") from None
+    if p.kind == "int":
+        if v != int(v):
+            raise ParamError(f"-cell_{p.name}: '{raw}' is not an integer")
+        return int(v)
+    return v
+
+
+def help_text() -> str:
+    """The -help table: every -cell_ option with unit, default and meaning."""
+    rd = {r.name: r.default for r in READINGS}
+    out = ["petsccell options (prefix -cell_; units um, min, uM, Pa)", ""]
+    out.append("Readings of the paper (named choices; * = default, 'printed' = the model as printed):")
+    for r in READINGS:
+        out.append(f"  -cell_{reading_option(r):<16s} {r.meaning}  [{r.item}]")
+        for ch, desc in r.choices.items():
+            mark = "*" if ch == r.default else " "
+            pr = " (as printed)" if ch == r.printed else ""
+            out.append(f"      {mark} {ch:<11s} {desc}{pr}")
+    groups = {}
+    for p in PARAMS:
+        groups.setdefault(p.group, []).append(p)
+    titles = {"model": "Model parameters (tab:parameter and Sec. 4.2 text)", "run": "Run",
+              "numerics": "Numerics", "output": "Output"}
+    for g in ("model", "run", "numerics", "output"):
+        out.append("")
+        out.append(titles[g] + ":")
+        for p in groups[g]:
+            if p.depends:
+                dv = default_value(p, rd)
+                alts = ", ".join(f"{k}: {'derived' if v is None else f'{v:g}'}" for k, v in p.default.items())
+                d = f"{'derived' if dv is None else f'{dv:g}'} ({alts})"
+            elif p.kind == "bool":
+                d = "false" if not p.default else "true"
+            elif p.kind == "str":
+                d = repr(p.default) + (f" {{{'|'.join(p.choices)}}}" if p.choices else "")
+            else:
+                d = f"{p.default:g}"
+            unit = f"[{p.unit}]" if p.unit else ""
+            out.append(f"  -cell_{p.name:<14s} {d:<22s} {unit:<14s} {p.meaning}")
+    return "\n".join(out)

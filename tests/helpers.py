@@ -1,0 +1,61 @@
+"""Test utilities: model construction, random admissible states, short runs."""
+import os
+import subprocess
+import sys
+
+import numpy as np
+from petsc4py import PETSc
+
+from petsccell import params
+from petsccell.fragment1d import MODELS
+from petsccell.run import Simulation
+
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+PETSCCELL = os.path.join(ROOT, ".venv", "bin", "petsccell")
+MPIEXEC = ["mpiexec", "--allow-run-as-root", "--oversubscribe"]
+
+
+def model(values=None, readings=None, name="simplified"):
+    P = params.build(dict({"model": name, "progress": 0.0}, **(values or {})), readings)
+    return MODELS[name](P, PETSc.COMM_SELF)
+
+
+def random_state(m, rng, vb=0.03):
+    """Fields perturbed around the homogeneous equilibrium (theta in (0, 1), concentrations
+    positive), random network velocities (including the tip faces) and a nonzero v_b."""
+    X = m.createGlobalVec()
+    m.initial_state(X)
+    f, g = m.gather(X)
+    for k, a in f.items():
+        if k == "v":
+            f[k] = 0.05 * rng.uniform(-1, 1, a.shape)
+        else:
+            f[k] = a * (1 + 0.4 * rng.uniform(-1, 1, a.shape))
+    g = {name: vb for name in g}
+    m.scatter_from(f, g, X)
+    Xd = X.duplicate()
+    Xd.setRandom(PETSc.Random().create(PETSc.COMM_SELF))
+    return X, Xd
+
+
+def rel_frob(A, D):
+    return np.linalg.norm(A - D) / max(np.linalg.norm(D), 1e-300)
+
+
+def simulate(values=None, readings=None, comm=None):
+    P = params.build(dict({"progress": 0.0}, **(values or {})), readings)
+    s = Simulation(P, comm=comm or PETSc.COMM_SELF)
+    s.run()
+    return s
+
+
+def clean_env():
+    """The environment without the MPI singleton variables of this (MPI-initialised) test
+    process: a child mpiexec must not inherit them."""
+    return {k: v for k, v in os.environ.items() if not k.startswith(("OMPI_", "PMIX_", "PMI_"))}
+
+
+def run_cli(args, n=1, timeout=300, **kw):
+    cmd = ([*MPIEXEC, "-n", str(n)] if n > 1 else []) + [PETSCCELL, *args]
+    return subprocess.run(cmd, capture_output=True, text=True, timeout=timeout, cwd=kw.get("cwd", ROOT),
+                          env=clean_env())

@@ -1,0 +1,178 @@
+"""Constitutive laws: closed-form values and derivatives against finite differences."""
+import numpy as np
+import pytest
+
+from petsccell import laws, params
+
+P = params.build()
+
+
+def fd(fun, x, h=1e-6):
+    return (fun(x + h) - fun(x - h)) / (2 * h)
+
+
+def check_derivative(law, x, rtol=1e-6):
+    val, der = law(x)
+    num = fd(lambda y: law(y)[0], x, h=1e-6 * np.maximum(1.0, np.abs(x)))
+    np.testing.assert_allclose(der, num, rtol=rtol, atol=1e-9 * np.max(np.abs(num)))
+
+
+TH = np.array([0.003, 0.02, 0.05, 0.0737, 0.2, 0.6, 0.95])
+A = np.array([0.5, 5.0, 40.0, 59.0, 160.0, 500.0])
+
+
+def test_barbed_ends_closed_form():
+    B, _ = laws.barbed_ends(np.array([0.0]), P)
+    assert B[0] == pytest.approx(P.epsilon / P.omega)
+    k = P.K_a / P.a_max                      # at theta = K_a/a_max half the Arp2/3 term
+    B, _ = laws.barbed_ends(np.array([k]), P)
+    assert B[0] == pytest.approx((P.epsilon + 0.5 * P.nu_a * P.Arp0) / P.omega)
+
+
+@pytest.mark.parametrize("law", [laws.barbed_ends, laws.assembly, laws.swelling, laws.contraction_exp,
+                                 laws.contraction_hill, laws.stress_simplified])
+def test_theta_laws_derivatives(law):
+    check_derivative(lambda x: law(x, P), TH)
+
+
+def test_assembly_readings_and_zero():
+    # as printed (and /a_max) R > 0 on all of (0,1): no equilibrium -> a clear error
+    for r in ("printed", "amax"):
+        Q = params.build(readings={"R_scale": r})
+        assert np.all(laws.assembly(np.linspace(1e-6, 1 - 1e-6, 500), Q)[0] > 0)
+        with pytest.raises(ValueError, match="no stable zero"):
+            laws.assembly_equilibrium(Q)
+    th = laws.assembly_equilibrium(P)
+    R, dR = laws.assembly(th, P)
+    assert abs(R) < 1e-14 and dR < 0
+    # closed form of the zero: r th = c B(th)
+    c = (P.k_on * P.a_g - P.k_off) / P.a_max**2
+    assert P.r * th == pytest.approx(c * laws.barbed_ends(th, P)[0], rel=1e-12)
+    assert 0.07 < th < 0.08
+
+
+def test_swelling_closed_form():
+    s, ds = laws.swelling(np.array([1 - np.exp(-1.0)]), P)
+    assert s[0] == pytest.approx(P.sigma0)
+    assert ds[0] == pytest.approx(P.sigma0 * np.e)
+
+
+def test_contraction_forms():
+    to = P.theta_opt
+    psi, dpsi = laws.contraction_exp(np.array([to]), P)       # maximum at theta_opt
+    assert dpsi[0] == pytest.approx(0.0, abs=1e-14)
+    assert psi[0] == pytest.approx(P.psi0_tilde * to**2 / np.e**2)
+    psi, _ = laws.contraction_hill(np.array([to]), P)
+    assert psi[0] == pytest.approx(P.psi0_tilde * to**2 / 2)
+    v, dth, dmb = laws.contraction(np.array([0.1]), np.array([3.0]), P)
+    assert v[0] == pytest.approx(P.psi0 * 0.3) and dth[0] == pytest.approx(P.psi0 * 3) and dmb[0] == pytest.approx(P.psi0 * 0.1)
+
+
+def test_psi_scale_readings():
+    base = P.psi0 * P.alpha_m * P.m_f0 / P.delta_m0
+    assert params.build(readings={"psi_scale": "table"}).psi0_tilde == 0.625
+    assert params.build(readings={"psi_scale": "eq"}).psi0_tilde == pytest.approx(base / P.a_max)
+    assert params.build(readings={"psi_scale": "consistent"}).psi0_tilde == pytest.approx(base * P.a_max)
+    assert params.build(readings={"psi_scale": "consistent"}).psi0_tilde == pytest.approx(21.7333, rel=1e-4)
+
+
+def test_hill_is_myosin_star_contraction():
+    """eq. (ContractionTheta): psi0 theta m_b*(a) with the quadratic delta_m is the Hill form
+    with the dimensionally consistent coefficient."""
+    th = TH[:4]
+    a = P.a_max * th
+    mb, _ = laws.myosin_bound_star(a, P.m_f0, P)
+    Q = params.build(readings={"psi_scale": "consistent", "psi_form": "hill"})
+    np.testing.assert_allclose(P.psi0 * th * mb, laws.contraction_hill(th, Q)[0], rtol=1e-12)
+
+
+def test_myosin_laws():
+    check_derivative(lambda a: laws.myosin_unbinding_quadratic(a, P), A)
+    check_derivative(lambda a: laws.myosin_unbinding_exp(a, P), A)
+    check_derivative(lambda a: laws.myosin_unbinding_exp(a, P, sign=1.0), A / 10)
+    check_derivative(lambda a: laws.myosin_bound_star(a, P.m_f0, P), A)
+    d, _ = laws.myosin_unbinding_quadratic(np.array([P.a_opt]), P)
+    assert d[0] == pytest.approx(2 * P.delta_m0)
+
+
+def test_tip_bound_actin_is_the_printed_root():
+    aB, _ = laws.tip_bound_actin(A, P)
+    # the printed formula cancels badly for small a: evaluate it in 60-digit decimals
+    from decimal import Decimal, getcontext
+    getcontext().prec = 60
+    K2, Aa = Decimal(P.K) ** 2, Decimal(P.A)
+    printed = []
+    for a in map(Decimal, A):
+        printed.append(float((Aa - ((Aa - a) ** 2 + 2 * (Aa + a) * K2 / a + (K2 / a) ** 2).sqrt()
+                              + K2 / a + a) / 2))
+    np.testing.assert_allclose(aB, printed, rtol=1e-13)
+    assert np.all((aB > 0) & (aB < np.minimum(A, Aa)))
+    check_derivative(lambda a: laws.tip_bound_actin(a, P), A)
+
+
+@pytest.mark.parametrize("law", [laws.tip_clamp_actin, laws.tip_free_ends, laws.ratchet_pressure,
+                                 laws.clamp_pressure])
+def test_tip_laws_derivatives(law):
+    check_derivative(lambda a: law(a, P), A)
+
+
+def test_tip_pressure_values():
+    a = np.array([0.05 * P.a_max])
+    aB, _ = laws.tip_bound_actin(a, P)
+    af, _ = laws.tip_free_ends(a, P)
+    aF = a - aB
+    assert af[0] == pytest.approx(P.alpha0_f * P.Arp0 * aF[0] / (P.K_a + aF[0]))
+    assert laws.ratchet_pressure(a, P)[0][0] == pytest.approx(5.0 * af[0])          # text pi0
+    Q = params.build(readings={"pi0": "table"})
+    assert laws.ratchet_pressure(a, Q)[0][0] == pytest.approx(0.0125 * af[0])
+    mu, dmu = laws.tip_resistance(np.array([0.0, 1.0]), P)
+    np.testing.assert_allclose(mu, [0.1, 4.6])
+    np.testing.assert_allclose(dmu, [4.5, 4.5])
+
+
+def test_bell_factors():
+    F = np.array([-0.3, -1e-3, 1e-3, 0.2])
+    check_derivative(lambda x: laws.bell(x, 11.7), F)
+    check_derivative(lambda x: laws.bell(x, 11.7, eps=1e-3), F)
+    e, _ = laws.bell(np.array([0.1, -0.1]), 11.7)
+    np.testing.assert_allclose(e, np.exp(1.17))
+
+
+def test_integrin_kinetics_conserve_and_derivatives():
+    rng = np.random.default_rng(1)
+    n = 7
+    c = [rng.uniform(1, 100, n) for _ in range(4)]
+    a = rng.uniform(5, 100, n)
+    F = rng.uniform(-0.2, 0.2, n)
+    K, dK = laws.integrin_kinetics(*c, a, F, P)
+    np.testing.assert_allclose(sum(K), 0.0, atol=1e-10 * np.max(np.abs(K)))   # kinetics only exchange
+    names = ("c_f", "c_a", "c_s", "c_sa", "a", "F")
+    args = list(c) + [a, F]
+    for i in range(4):
+        for k, nm in enumerate(names):
+            def fun(x, k=k, i=i):
+                aa = list(args)
+                aa[k] = x
+                return laws.integrin_kinetics(*aa, P)[0][i]
+            h = 1e-6 * np.maximum(1, np.abs(args[k]))
+            num = (fun(args[k] + h) - fun(args[k] - h)) / (2 * h)
+            np.testing.assert_allclose(dK[i][nm], num, rtol=1e-6, atol=1e-8, err_msg=f"dK{i}/d{nm}")
+
+
+def test_integrin_equilibrium():
+    a = 59.0
+    cf, ca, cs, csa = laws.integrin_equilibrium(a, P)
+    K, _ = laws.integrin_kinetics(*(np.array([x]) for x in (cf, ca, cs, csa)), np.array([a]), np.array([0.0]), P)
+    for k in K:
+        assert abs(k[0]) < 1e-9
+    assert min(ca, cs, csa) > 0
+
+
+def test_derived_rates():
+    Q = params.build({"Adh0": 2.0, "alpha": 4.0, "Talin": 0.5, "Fifactor": 8.0, "Fefactor": 16.0})
+    assert Q.alpha_plus == Q.gamma_plus == 8.0
+    assert Q.alpha_minus == Q.delta_minus == 4.0
+    assert Q.beta0_plus == Q.delta0_plus == 2.0
+    assert Q.beta0_minus == 0.5 and Q.gamma0_minus == 0.25
+    assert Q.Phi_u == 12.0
+    assert Q.theta_opt == pytest.approx(0.05)

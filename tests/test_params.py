@@ -1,0 +1,89 @@
+"""Parameters, readings and validation (no PETSc: a stand-in for the options database)."""
+import pytest
+
+from petsccell import params
+from petsccell.params import ParamError
+
+
+class FakeOptions:
+    def __init__(self, d):
+        self.d = {k.lstrip("-"): v for k, v in d.items()}
+        self.read = set()
+
+    def getAll(self):
+        return dict(self.d)
+
+    def getString(self, k, default=None):
+        self.read.add(k)
+        return self.d.get(k, default)
+
+
+def opts(**kw):
+    return FakeOptions({f"cell_{k}": str(v) for k, v in kw.items()})
+
+
+def test_defaults_are_the_table():
+    P = params.build()
+    table = dict(a_g=30, a_max=800, k_on=696, k_off=258, omega=1250, r=0.2, epsilon=0.75, Arp0=10, nu_a=60,
+                 K_a=3, m_f0=10, D_m=0.5, alpha_m=0.5, delta_m0=3, a_opt=40, c_f0=50, D_f=0.5, Adh0=3,
+                 Talin=0.0125, Fifactor=50, Fefactor=50, alpha=5, rho_beta=11.7, rho_gamma=11.7, A=50,
+                 kappa_Gamma=0.5, alpha0_f=2, psi0=0.0163, sigma0=0.125, mu=0.625, varphi=2, Phi0=0.02, L=10,
+                 tau0=25, K=158.1, mu_Gamma0=0.1, mu_Gamma_mb=45, ac_ratio=0.1)
+    for k, v in table.items():
+        assert getattr(P, k) == pytest.approx(v), k
+    assert P.Phi_u == pytest.approx(18.0)          # Adh0 * 6
+
+
+def test_readings_pick_defaults_and_explicit_values_win():
+    assert params.build(readings={"pi0": "table"}).pi0_f == 0.0125
+    assert params.build(readings={"pi0": "text"}).pi0_f == 5.0
+    assert params.build(readings={"kappa": "table"}).kappa == 0.5
+    assert params.build({"kappa": 0.7}, readings={"kappa": "table"}).kappa == 0.7
+    P = params.from_options(opts(kappa_reading="table", pi0="table", R_scale="amax2"))
+    assert (P.kappa, P.pi0_f, P.readings["R_scale"]) == (0.5, 0.0125, "amax2")
+
+
+def test_every_reading_has_its_option_and_a_printed_choice():
+    for r in params.READINGS:
+        assert params.reading_option(r) in params.KNOWN_OPTIONS
+        assert r.default in r.choices and r.printed in r.choices
+
+
+def test_from_options_parses_and_marks_read():
+    o = opts(Adh0="0.2", N="64", plot="", perturb_amp="-0.1")
+    P = params.from_options(o)
+    assert (P.Adh0, P.N, P.plot, P.perturb_amp) == (0.2, 64, True, -0.1)
+    assert P.alpha_plus == pytest.approx(1.0)
+    assert "cell_Adh0" in o.read          # read options are marked used (PETSc's options_left)
+
+
+@pytest.mark.parametrize("kw,match", [
+    (dict(D_f="-1"), "must be > 0"),
+    (dict(alpha="-5"), "must be >= 0"),
+    (dict(L="0"), "must be > 0"),
+    (dict(theta_in="1.2"), r"\(0, 1\)"),
+    (dict(kappa="1.5"), r"\[0, 1\]"),
+    (dict(N="3"), "at least 8 cells"),
+    (dict(N="10.5"), "not an integer"),
+    (dict(Adh0="abc"), "not a number"),
+    (dict(Adh0="nan"), "finite"),
+    (dict(R_scale="bogus"), "not one of"),
+    (dict(model="cubic"), "not one of"),
+    (dict(Adh00="3"), "unknown option -cell_Adh00 \\(did you mean -cell_Adh0\\?\\)"),
+])
+def test_bad_input_is_rejected_with_one_line(kw, match):
+    with pytest.raises(ParamError, match=match) as e:
+        params.from_options(opts(**kw))
+    assert "\n" not in str(e.value)
+
+
+def test_help_lists_every_option_with_unit_and_default():
+    txt = params.help_text()
+    for p in params.PARAMS:
+        line = next(l for l in txt.splitlines() if l.strip().startswith(f"-cell_{p.name} "))
+        if p.unit:
+            assert f"[{p.unit}]" in line, p.name
+    for r in params.READINGS:
+        assert f"-cell_{params.reading_option(r)}" in txt
+        for ch in r.choices:
+            assert ch in txt
