@@ -67,7 +67,7 @@ READINGS = [
     Reading("psi_form",
             {"exp": "psi = psi~0 theta^2 exp(-2 theta/theta_opt) (Sec. 4.3 item 1)",
              "hill": "psi = psi^ theta^2/(1 + theta^2/theta_opt^2) (eq. ContractionTheta)"},
-            "exp", "Sec. 4.3 item 1, eq. (ContractionTheta); note item 7",
+            "hill", "Sec. 4.3 item 1, eq. (ContractionTheta); note item 7",
             "contractile stress law of the simplified model", printed="exp"),
     Reading("psi_scale",
             {"table": "psi~0 = 0.625 Pa (parameter table)",
