@@ -61,6 +61,31 @@ class Fragment1D(StencilDAE):
         th = U.arr[:, self.fidx["theta"]]
         return bool(np.all(np.isfinite(U.arr)) and np.all((th > 0.0) & (th < 1.0)))
 
+    # ------------------------------------------------------- initial data ----
+    def initial_fields(self):
+        """Homogeneous equilibrium ``self.eq`` plus the initial perturbations of theta:
+        theta(y) = theta* (1 + A sin(pi (y/L - 1/2)) + B cos(pi (y/L - 1/2))), A =
+        -cell_perturb_amp (A > 0: more actin towards the front y = L), B =
+        -cell_perturb_sym (a central bump: the paper's unpolarized initial condition);
+        all other fields at their homogeneous values, velocities and pressure 0."""
+        P, e = self.P, self.eq
+        x = np.append(self.x_cells(), P.L)            # last entry: inert slot of point N
+        f = {}
+        for fl in self.fields:
+            f[fl.name] = np.full(self.npts, float(e.get(fl.name, 0.0)))
+        s = np.pi * (x / P.L - 0.5)
+        f["theta"] = e["theta"] * (1.0 + P.perturb_amp * np.sin(s) + P.perturb_sym * np.cos(s))
+        f["theta"][-1] = e["theta"]
+        return f, {g.name: 0.0 for g in self.globals}
+
+    def initial_state(self, X):
+        f, g = self.initial_fields()
+        self.scatter_from(f, g, X)
+
+    def breakpoints(self):
+        """Times at which the right-hand side switches (time steps must land on them)."""
+        return []
+
     # ----------------------------------------------------------- operators ----
     def divergence(self, c, cm, cp, w0, w1, m, flux_left=0.0, flux_right=0.0, outside=None):
         """(flux at face j+1 - flux at face j)/h for cell j with upwind fluxes of c at face
@@ -124,6 +149,37 @@ class Fragment1D(StencilDAE):
             rows[name] = rows[name] / sc[name]
         return rows
 
+    # ------------------------------------------------------------ diagnostics ----
+    def diagnostic_layout(self):
+        """name -> (shape per record, unit) of the derived output (petsccell.output)."""
+        N = self.N
+        return {"force/F": ((N + 1,), "Pa/um"), "force/F_c": ((N,), "Pa um"),
+                "diagnostics/force_balance": ((), "Pa"), "diagnostics/actin_mass": ((), "um"),
+                "diagnostics/actin_assembly": ((), "um/min")}
+
+    def membrane_force(self, g):
+        """int F_u = s Phi_u L v_b entering the force balance (0 in the simplified model)."""
+        return 0.0
+
+    def diagnostics(self, f, g):
+        """Derived output from the full arrays (rank 0): traction F = Phi0 c_sa theta v_c on
+        the faces (with the face friction of the residual), F_c = Phi0 theta v_c on the cells,
+        the residual of the integral force balance int (F_v + F_u) (trapezoidal rule, as in
+        the v_b row), the F-actin mass int theta and its net assembly int R(theta)."""
+        P = self.P
+        th, csa, v = f["theta"][:-1], f["c_sa"][:-1], f["v"]
+        vb = g["v_b"]
+        ph = P.Phi0 * csa * th
+        phf = np.concatenate([[ph[0]], 0.5 * (ph[1:] + ph[:-1]), [ph[-1]]])
+        F = phf * (P.kappa * v + vb)                                 # Pa/um on faces
+        vc = P.kappa * 0.5 * (v[1:] + v[:-1]) + vb
+        w = np.full(self.N + 1, P.h)
+        w[0] = w[-1] = 0.5 * P.h
+        return {"force/F": F, "force/F_c": P.Phi0 * th * vc,
+                "diagnostics/force_balance": np.sum(w * F) + self.membrane_force(g),
+                "diagnostics/actin_mass": np.sum(P.h * th),
+                "diagnostics/actin_assembly": np.sum(P.h * laws.assembly(th, P)[0])}
+
     def inert(self, U, name, sc, ref):
         """Row of an unused cell slot at the last DMDA point: (u - ref)/scale = 0."""
         return (U.C(name) - ref) / sc[name]
@@ -161,22 +217,6 @@ class SimplifiedFragment(Fragment1D):
         return {"theta": e["theta"], "c_f": c, "c_a": max(e["c_a"], c), "c_s": max(e["c_s"], c),
                 "c_sa": max(e["c_sa"], c), "v": V_SCALE, "v_b": V_SCALE}
 
-    def initial_fields(self):
-        """Homogeneous equilibrium plus the signed perturbation of theta:
-        theta(y) = theta* (1 + A sin(pi (y/L - 1/2))), A = -cell_perturb_amp (A > 0: more
-        actin towards the front y = L); other fields at their homogeneous values."""
-        P, e = self.P, self.eq
-        x = np.append(self.x_cells(), P.L)            # last entry: inert slot of point N
-        f = {name: np.full(self.npts, e[name]) for name in ("theta", "c_f", "c_a", "c_s", "c_sa")}
-        f["theta"] = e["theta"] * (1.0 + P.perturb_amp * np.sin(np.pi * (x / P.L - 0.5)))
-        f["theta"][-1] = e["theta"]
-        f["v"] = np.zeros(self.npts)
-        return f, {"v_b": 0.0}
-
-    def initial_state(self, X):
-        f, g = self.initial_fields()
-        self.scatter_from(f, g, X)
-
     # ------------------------------------------------------------- residual ----
     def residual(self, t, U, Ud):
         P, sc, m = self.P, self.field_scales(), self.masks()
@@ -213,28 +253,5 @@ class SimplifiedFragment(Fragment1D):
         gscale = P.L * P.Phi0 * sc["c_sa"] * sc["theta"] * sc["v"]
         grows = {"v_b": wts * Phi * vc_face / gscale}
         return rows, grows
-
-    # ------------------------------------------------------------ diagnostics ----
-    def diagnostic_layout(self):
-        N = self.N
-        return {"force/F": ((N + 1,), "Pa/um"), "force/F_c": ((N,), "Pa um"),
-                "diagnostics/force_balance": ((), "Pa"), "diagnostics/actin_mass": ((), "um"),
-                "diagnostics/actin_assembly": ((), "um/min")}
-
-    def diagnostics(self, f, g):
-        """Derived output from full arrays (rank 0): traction on faces, F_c on cells."""
-        P = self.P
-        th, csa, v = f["theta"][:-1], f["c_sa"][:-1], f["v"]
-        vb = g["v_b"]
-        ph = P.Phi0 * csa * th
-        phf = np.concatenate([[ph[0]], 0.5 * (ph[1:] + ph[:-1]), [ph[-1]]])
-        F = phf * (P.kappa * v + vb)                                 # Pa/um on faces
-        vc = P.kappa * 0.5 * (v[1:] + v[:-1]) + vb
-        w = np.full(self.N + 1, P.h)
-        w[0] = w[-1] = 0.5 * P.h
-        return {"force/F": F, "force/F_c": P.Phi0 * th * vc, "diagnostics/force_balance": np.sum(w * F),
-                "diagnostics/actin_mass": np.sum(P.h * th),
-                "diagnostics/actin_assembly": np.sum(P.h * laws.assembly(th, P)[0])}
-
 
 MODELS = {"simplified": SimplifiedFragment}

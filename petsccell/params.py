@@ -77,7 +77,8 @@ READINGS = [
             "coefficient of the simplified contractile stress", printed="table"),
     Reading("stress_scale",
             {"one": "stress parameters (psi0, sigma0, mu, varphi, Phi0) as in the table",
-             "x400": "psi0, sigma0, mu, varphi, Phi0 in units of 400 Pa (the pi0 text/table ratio)"},
+             "x400": "psi0, sigma0, mu, varphi, Phi0 in units of 400 Pa (the pi0 text/table ratio)",
+             "x400_internal": "only mu, psi0, sigma0 x 400 (varphi, Phi0 as in the table)"},
             "one", "note item 9", "scale of the table's stress parameters (full model)",
             printed="one"),
     Reading("force_sign",
@@ -95,6 +96,16 @@ READINGS = [
              "cell": "inflow theta is the boundary cell's theta"},
             "fixed", "note item 5", "F-actin volume fraction carried in at a polymerizing tip",
             printed="cell"),
+    Reading("tip_law_theta",
+            {"cell": "tip laws (a^B, a^f, sigma, 1-theta) at the boundary cell's theta",
+             "inflow": "tip laws at the inflow value -cell_theta_in"},
+            "cell", "note, second screening", "theta at which the tip laws are evaluated (full model)",
+            printed="cell"),
+    Reading("myosin",
+            {"dynamic": "m_f, m_b by eqs. (dtmf), (dtmb) with the quadratic delta_m (Sec. 4.2)",
+             "star": "m_f = m_f0, m_b = m_b*(a) pseudo-steady, eq. (MyosinStar)"},
+            "dynamic", "Sec. 4.2 vs eq. (MyosinStar)", "myosin kinetics of the full model",
+            printed="dynamic"),
 ]
 READING_BY_NAME = {r.name: r for r in READINGS}
 
@@ -158,8 +169,8 @@ PARAMS = [
     Param("theta_in", 0.05, "1", "inflow theta at a polymerizing tip (-cell_tip_theta fixed)",
           bounds="unit_open"),
     # --- configuration and numerics -------------------------------------------------
-    Param("model", "simplified", "", "configuration", kind="str", group="run",
-          choices=("simplified",)),
+    Param("model", "simplified", "", "configuration: simplified (Sec. 4.3) | full (Sec. 4.2)",
+          kind="str", group="run", choices=("simplified", "full")),
     Param("N", 100, "", "number of finite-volume cells on [0, L]", kind="int", bounds="int>=8",
           group="numerics"),
     Param("upwind_eps", 0.0, "um/min", "smoothing of |w| in upwind fluxes (0: exact upwind)",
@@ -169,8 +180,21 @@ PARAMS = [
     Param("jac", "analytic", "", "Jacobian: analytic | fd (finite differences, colored)", kind="str",
           group="numerics", choices=("analytic", "fd")),
     Param("t_final", 200.0, "min", "final time (same as -ts_max_time; the latter wins)", group="run"),
-    Param("perturb_amp", 0.05, "1", "signed relative amplitude of the initial theta perturbation "
+    Param("perturb_amp", 0.05, "1", "signed relative amplitude of the odd initial theta perturbation "
           "(>0: more actin towards the front x = L)", bounds="any", group="run"),
+    Param("perturb_sym", 0.0, "1", "relative amplitude of the even (central bump) initial theta "
+          "perturbation, the paper's unpolarized initial condition", bounds="any", group="run"),
+    # protocols (full model): myosin pulse (Fig. PolStab), one-sided polymerization stimulus
+    Param("pulse_rate", 0.0, "1/min", "extra m_f -> m_b activation rate alpha_m^+ in the pulse region",
+          group="protocol"),
+    Param("pulse_start", 0.0, "min", "start of the myosin pulse", bounds="any", group="protocol"),
+    Param("pulse_duration", 0.5, "min", "duration of the myosin pulse", group="protocol"),
+    Param("pulse_width", 0.25, "1", "pulse region [0, w L] at the left side (fraction of L)",
+          bounds="unit_closed", group="protocol"),
+    Param("stim_poly", 0.0, "1", "continuous one-sided stimulus: p^f + p^c at the left tip x (1 + s)",
+          bounds="any", group="protocol"),
+    Param("restart", "", "", "start from the last record of this HDF5 run file (same model and N)",
+          kind="str", group="run"),
     Param("output", "", "", "HDF5 output file (default runs/<options-file-stem or model>.h5)",
           kind="str", group="output"),
     Param("output_dt", 1.0, "min", "output interval", bounds="pos", group="output"),
@@ -224,7 +248,7 @@ class Params(SimpleNamespace):
     (``derive``).  Plain Python floats/strings; no PETSc."""
 
     def as_attrs(self) -> dict:
-        d = {k: v for k, v in vars(self).items() if k not in ("readings", "explicit")}
+        d = {k: v for k, v in vars(self).items() if k not in ("readings", "explicit", "_scaled")}
         d.update({f"reading:{k}": v for k, v in self.readings.items()})
         return d
 
@@ -276,6 +300,14 @@ def derive(P: Params) -> Params:
     P.gamma0_minus = P.alpha / P.Fefactor                # [1/min]
     P.Phi_u = P.Adh0 * P.Phi_u_coef                      # [Pa min/um^2]
     P.R_factor = {"printed": 1.0, "amax": 1.0 / P.a_max, "amax2": 1.0 / P.a_max**2}[P.readings["R_scale"]]
+    # reading -cell_stress_scale: the table's stress parameters in units of 400 Pa.  The
+    # values used (and stored in run files) are the scaled ones; derive() runs once.
+    if not getattr(P, "_scaled", False):
+        f = 400.0 if P.readings["stress_scale"] != "one" else 1.0
+        f2 = f if P.readings["stress_scale"] == "x400" else 1.0
+        P.mu, P.psi0, P.sigma0 = P.mu * f, P.psi0 * f, P.sigma0 * f
+        P.varphi, P.Phi0 = P.varphi * f2, P.Phi0 * f2
+        P.stress_factor, P._scaled = f, True
     if P.psi0_tilde is None:   # simplified contractility coefficient from eq. (ContractionTheta)
         base = P.psi0 * P.alpha_m * P.m_f0 / P.delta_m0
         P.psi0_tilde = base / P.a_max if P.readings["psi_scale"] == "eq" else base * P.a_max
@@ -356,8 +388,8 @@ def help_text() -> str:
     for p in PARAMS:
         groups.setdefault(p.group, []).append(p)
     titles = {"model": "Model parameters (tab:parameter and Sec. 4.2 text)", "run": "Run",
-              "numerics": "Numerics", "output": "Output"}
-    for g in ("model", "run", "numerics", "output"):
+              "protocol": "Protocols (full model)", "numerics": "Numerics", "output": "Output"}
+    for g in ("model", "run", "protocol", "numerics", "output"):
         out.append("")
         out.append(titles[g] + ":")
         for p in groups[g]:

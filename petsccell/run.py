@@ -17,7 +17,7 @@ import numpy as np
 from petsc4py import PETSc
 
 from . import __version__
-from .fragment1d import MODELS
+from .models import MODELS
 
 
 class SimulationError(RuntimeError):
@@ -125,10 +125,17 @@ class Simulation:
         self._record(ts.getTime(), X)
         ts.setMonitor(self._monitor)
         ts.setPostStep(self._poststep)
-        try:
+        # integrate segment by segment so that steps land on the protocol switch times
+        t_end = ts.getMaxTime()
+        stops = sorted(b for b in m.breakpoints() if ts.getTime() < b < t_end) + [t_end]
+        for tb in stops:
+            ts.setMaxTime(tb)
             ts.solve(X)
-        finally:
-            pass
+            if self.failure is not None or ts.getConvergedReason() < 0 or self.steady:
+                break
+            if tb < t_end:     # re-make the algebraic unknowns consistent with the new RHS
+                m.solve_algebraic(tb, X)
+        ts.setMaxTime(t_end)
         reason = ts.getConvergedReason()
         stats = self.stats(ts, X)
         if self.failure is None and reason < 0:

@@ -7,7 +7,7 @@ import numpy as np
 from petsc4py import PETSc
 
 from petsccell import params
-from petsccell.fragment1d import MODELS
+from petsccell.models import MODELS
 from petsccell.run import Simulation
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))

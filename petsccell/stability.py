@@ -1,0 +1,122 @@
+"""Linear stability of a steady state of a StencilDAE on one rank (dense, numpy only).
+
+The DAE F(t, U, U') = 0 is semi-explicit index 1: differential unknowns d (fields of kind
+"differential") with F_d = B_dd U_d' + f_d(U), algebraic unknowns a (fields of kind
+"algebraic", the global unknowns such as v_b, and the inert identity rows of the unused
+cell slots of the last DMDA point) with 0 = f_a(U).  Linearizing about a steady state X,
+eliminating the algebraic unknowns (J_aa invertible for index 1) gives
+
+    B_dd x' = -S x,    S = J_dd - J_da J_aa^{-1} J_ad,
+
+so the growth rates are the eigenvalues lambda of  lambda B_dd x = -S x.  B_dd = dF_d/dU_d'
+is diagonal here (the row scales), so this is the ordinary eigenproblem of -B_dd^{-1} S.
+
+J_U = dF/dU is the model's analytic Jacobian at shift 0 and J_U' = J(shift 1) - J(shift 0);
+rows whose J_U' row is entirely zero are treated as algebraic (this catches the inert rows,
+whose J_U row is the identity).
+
+Note: the simplified model's Bell factors use |F_c|, which is not differentiable at F_c = 0;
+the analytic Jacobian takes sign(0) = 0 there (the homogeneous state has F_c = 0).
+"""
+from __future__ import annotations
+
+import numpy as np
+from .dae import _dense_on_zero
+
+
+def _jacobians(model, X, t=0.0):
+    """Dense J_U = dF/dU and J_Udot = dF/dU' at the steady state X (Xdot = 0)."""
+    if model.size != 1:
+        raise ValueError("leading_eigenvalues needs a one-rank model (comm = COMM_SELF)")
+    Xd = X.duplicate()
+    Xd.set(0.0)
+    J0 = model.matrix().duplicate()
+    J1 = model.matrix().duplicate()
+    model.eval_jacobian(t, X, Xd, 0.0, J0)
+    model.eval_jacobian(t, X, Xd, 1.0, J1)
+    A = _dense_on_zero(J0)
+    B = _dense_on_zero(J1) - A
+    J0.destroy()
+    J1.destroy()
+    Xd.destroy()
+    return A, B
+
+
+def index_sets(model, B):
+    """(differential, algebraic) index arrays of the global unknowns.
+
+    Differential: entries of fields of kind "differential" whose J_Udot row is nonzero;
+    algebraic: everything else (algebraic fields, globals, inert rows)."""
+    n = model.ntot
+    diff = np.zeros(n, dtype=bool)
+    for f in model.fields:
+        if f.kind == "differential":
+            diff[model.gindex(np.arange(model.npts), model.fidx[f.name])] = True
+    nonzero_row = np.any(B != 0.0, axis=1)
+    diff &= nonzero_row
+    return np.flatnonzero(diff), np.flatnonzero(~diff)
+
+
+def reduced_operator(model, X, t=0.0):
+    """The matrix M = -B_dd^{-1} S of the reduced ODE x' = M x (dense) and the index sets.
+    Returns (M, d, a)."""
+    A, B = _jacobians(model, X, t)
+    d, a = index_sets(model, B)
+    Bdd = B[np.ix_(d, d)]
+    bdiag = np.diag(Bdd).copy()
+    off = Bdd - np.diag(bdiag)
+    if np.max(np.abs(off), initial=0.0) > 1e-12 * np.max(np.abs(bdiag)):
+        raise ValueError("dF/dU' restricted to the differential unknowns is not diagonal")
+    if np.any(B[np.ix_(a, np.arange(model.ntot))] != 0.0):
+        raise ValueError("an algebraic row depends on U'")
+    Jdd, Jda = A[np.ix_(d, d)], A[np.ix_(d, a)]
+    Jad, Jaa = A[np.ix_(a, d)], A[np.ix_(a, a)]
+    S = Jdd - Jda @ np.linalg.solve(Jaa, Jad)
+    M = -S / bdiag[:, None]
+    return M, d, a
+
+
+def leading_eigenvalues(model, X, k=6, t=0.0, vectors=False):
+    """The k eigenvalues of largest real part (largest first) of the linearization of the
+    1-rank ``model`` about the steady state ``X``: lambda B_dd x = -S x.
+
+    With vectors=True also returns the eigenvectors over the differential unknowns and the
+    differential index set: (lam, V, d)."""
+    M, d, _ = reduced_operator(model, X, t)
+    if vectors:
+        lam, V = np.linalg.eig(M)
+        o = np.argsort(-lam.real)[:k]
+        return lam[o], V[:, o], d
+    lam = np.linalg.eigvals(M)
+    o = np.argsort(-lam.real)[:k]
+    return lam[o]
+
+
+def homogeneous_state(model):
+    """The homogeneous equilibrium of a model built with perturb_amp = 0, with the algebraic
+    unknowns made consistent (a global PETSc vector)."""
+    X = model.createGlobalVec()
+    model.initial_state(X)
+    model.solve_algebraic(0.0, X)
+    return X
+
+
+def dispersion_simplified(P, theta, c_sa, k):
+    """Continuum growth rate of a Fourier mode exp(i k y) of the homogeneous state of the
+    simplified model (theta branch; v_b = 0, valid for the even modes on [0, L]):
+
+        lambda(k) = theta S' k^2/(mu theta k^2 + kappa Phi) + R',
+
+    S = psi - sigma at theta, Phi = Phi0 c_sa theta, R' = dR/dtheta.  Returns lambda(k) and
+    the k -> infinity limit S'/mu + R'."""
+    from . import laws
+    _, dS = laws.stress_simplified(np.asarray(theta, dtype=float), P)
+    _, dR = laws.assembly(np.asarray(theta, dtype=float), P)
+    Phi = P.Phi0 * c_sa * theta
+    k2 = np.asarray(k, dtype=float) ** 2
+    lam = theta * dS * k2 / (P.mu * theta * k2 + P.kappa * Phi) + dR
+    return lam, float(dS / P.mu + dR)
+
+
+__all__ = ["leading_eigenvalues", "reduced_operator", "index_sets", "homogeneous_state",
+           "dispersion_simplified"]

@@ -1,0 +1,655 @@
+#!/usr/bin/env python
+"""Study of the simplified 1-D fragment model (Sec. 4.3 of Alt, Bock & Moehl 2010) with petsccell.
+
+One command regenerates every number and figure of docs/results-simplified.md:
+
+    .venv/bin/python runs/simplified_study.py
+
+prints markdown tables to stdout and writes CSV + PNG into runs/simplified_study/.
+Cases (all with -cell_steady_tol 1e-8, -cell_t_final 20000, -cell_output_dt 10):
+  (a) default reading, N = 200, Adh0 = 3, Arp0 = 10: v_b(t) and final profiles;
+  (b) the model as printed and single-reading variants of the default;
+  (c) v_b vs Adh0 (Arp0 = 10) and vs Arp0 (Adh0 = 3) at N = 200 and N = 400;
+  (d) grid study N = 50 ... 800;
+  (e) linear stability of the homogeneous state vs N (petsccell.stability) and of the
+      polarized steady states.
+Every case runs in its own process (multiprocessing, 2 workers, 'spawn'), each on
+PETSc.COMM_SELF.  Option-file equivalents are printed next to each table.
+"""
+from __future__ import annotations
+
+import csv
+import datetime
+import multiprocessing as mp
+import os
+import platform
+import subprocess
+import sys
+import time
+
+import numpy as np
+
+HERE = os.path.dirname(os.path.abspath(__file__))
+ROOT = os.path.dirname(HERE)
+OUT = os.path.join(HERE, "simplified_study")
+sys.path.insert(0, ROOT)
+
+RUN = {"N": 200, "t_final": 20000.0, "steady_tol": 1e-8, "output_dt": 10.0, "progress": 0.0}
+PRINTED = {"R_scale": "printed", "kappa": "table", "psi_form": "exp", "psi_scale": "table"}
+ADH = (0.01, 0.2, 1.0, 3.0, 5.0, 10.0, 20.0)
+ARP = (1.0, 2.0, 4.0, 7.0, 10.0, 15.0, 20.0)
+GRID = (50, 100, 200, 400, 800)
+STAB_N = (25, 50, 100, 200, 400)
+WORKERS = 2
+CMD = ".venv/bin/python runs/simplified_study.py"
+
+READING_OPT = {"R_scale": "R_scale", "kappa": "kappa_reading", "psi_form": "psi_form",
+               "psi_scale": "psi_scale"}
+
+
+# ------------------------------------------------------------------------------- cases ----
+def cli_command(values, readings):
+    """The equivalent single-run CLI command of a case."""
+    v = dict(RUN, **values)
+    v.pop("progress", None)
+    parts = [".venv/bin/petsccell -cell_model simplified"]
+    parts += [f"-cell_{k} {_fmt(x)}" for k, x in v.items()]
+    parts += [f"-cell_{READING_OPT[k]} {x}" for k, x in readings.items()]
+    parts.append("-cell_output /tmp/case.h5")
+    return " ".join(parts)
+
+
+def _fmt(x):
+    return f"{x:g}" if isinstance(x, float) else str(x)
+
+
+def make_cases():
+    cases = []
+
+    def add(cid, group, values=None, readings=None, profiles=False, eig=False, label=""):
+        cases.append({"id": cid, "group": group, "values": dict(values or {}),
+                      "readings": dict(readings or {}), "profiles": profiles, "eig": eig,
+                      "label": label or cid})
+
+    # (a) default (also the Adh0 = 3 / Arp0 = 10 point of the sweeps and N = 200 of the grid)
+    add("default", "a", {}, {}, profiles=True, eig=True, label="default reading")
+    # (b) readings
+    add("printed", "b", {}, PRINTED, label="as printed")
+    add("printed_R_amax2", "b", {}, dict(PRINTED, R_scale="amax2"), profiles=True,
+        label="as printed except R_scale=amax2")
+    add("kappa_table", "b", {}, {"kappa": "table"}, profiles=True, eig=True, label="default, kappa=table")
+    add("psi_exp", "b", {}, {"psi_form": "exp"}, profiles=True, label="default, psi_form=exp (psi_scale consistent)")
+    add("psi_scale_table", "b", {}, {"psi_scale": "table"}, profiles=True,
+        label="default, psi_scale=table (hill)")
+    # (c) sweeps at N = 200 and 400 (N = 200, Adh0 = 3, Arp0 = 10 is 'default')
+    for N in (200, 400):
+        for a in ADH:
+            if N == 200 and a == 3.0:
+                continue
+            add(f"adh{a:g}_N{N}", "c_adh", {"Adh0": a, "N": N}, profiles=True, eig=(N == 200))
+        for a in ARP:
+            if a == 10.0 and N == 200:
+                continue
+            if a == 10.0 and N == 400:     # shared with the Adh0 sweep's Adh0 = 3 point
+                continue
+            add(f"arp{a:g}_N{N}", "c_arp", {"Arp0": a, "N": N}, profiles=True, eig=(N == 200))
+    # (d) grid (N = 200 is 'default', N = 400 is adh3_N400)
+    for N in GRID:
+        if N in (200, 400):
+            continue
+        add(f"grid_N{N}", "d", {"N": N}, profiles=True, eig=(N <= 100))
+    return cases
+
+
+def case_lookup(results):
+    r = {c["id"]: c for c in results}
+    alias = {"adh3_N200": "default", "arp10_N200": "default", "arp10_N400": "adh3_N400",
+             "grid_N200": "default", "grid_N400": "adh3_N400"}
+    for k, v in alias.items():
+        if v in r:
+            r[k] = r[v]
+    return r
+
+
+# ------------------------------------------------------------------------------ workers ----
+def _init_petsc():
+    import petsc4py
+    petsc4py.init(["simplified_study"])
+    from petsc4py import PETSc
+    return PETSc
+
+
+def run_case(case):
+    """Run one case to the steady criterion; returns a picklable dict."""
+    PETSc = _init_petsc()
+    from petsccell import params, laws
+    from petsccell.run import Simulation
+    from petsccell import stability
+    out = {"id": case["id"], "group": case["group"], "label": case["label"], "values": case["values"],
+           "readings": case["readings"], "error": None,
+           "command": cli_command(case["values"], case["readings"])}
+    vals = dict(RUN, **case["values"])
+    t0 = time.perf_counter()
+    try:
+        P = params.build(vals, case["readings"])
+        sim = Simulation(P, comm=PETSc.COMM_SELF, log=lambda *a, **k: None)
+        st = sim.run()
+    except (ValueError, RuntimeError) as e:
+        out["error"] = str(e).splitlines()[0]
+        out["wall_time"] = time.perf_counter() - t0
+        return out
+    m = sim.model
+    t = np.array([r[0] for r in sim.records])
+    vb = np.array([r[1] for r in sim.records])
+    out.update({k: st[k] for k in ("final_v_b", "steps", "rejected_steps", "newton_its", "wall_time",
+                                   "final_t", "residual_evals", "jacobian_evals")})
+    out["steady"] = bool(sim.steady)
+    out["max_abs_v_b"] = float(np.max(np.abs(vb)))
+    out["t"], out["vb"] = t, vb
+    # homogeneous equilibrium and the dispersion relation of its theta branch
+    e = m.eq
+    K = 2.0 / P.h                                # largest discrete wavenumber (k = pi/h)
+    lam_h, lam_inf = stability.dispersion_simplified(P, e["theta"], e["c_sa"], K)
+    out.update({"theta_star": e["theta"], "c_sa_star": e["c_sa"], "lam_grid": float(lam_h),
+                "lam_inf": lam_inf})
+    # final state: profiles, peaks, residual, direct steady Newton solve from the end state
+    f, g = m.gather(sim.X)
+    th = f["theta"][:-1]
+    out["theta_min"], out["theta_max"] = float(th.min()), float(th.max())
+    out["n_peaks"] = count_peaks(th)
+    out["symmetric"] = bool(np.max(np.abs(th - th[::-1])) <= 1e-6 * th.max())
+    Xd, F = sim.X.duplicate(), sim.X.duplicate()
+    Xd.set(0.0)
+    m.eval_residual(0.0, sim.X, Xd, F)
+    out["steady_residual"] = F.norm(PETSc.NormType.INFINITY)
+    Y = sim.X.copy()
+    reason = m.solve_algebraic(0.0, Y, fix=None, prefix="steady_")
+    out["newton_steady_reason"] = int(reason)
+    out["newton_steady_v_b"] = m._globals(Y)["v_b"] if reason > 0 else float("nan")
+    if case["profiles"]:
+        d = m.diagnostics(f, g)
+        out["profiles"] = {"x": m.x_cells(), "xf": m.x_faces(), "F": d["force/F"],
+                           **{k: (a if k == "v" else a[:-1]) for k, a in f.items()}}
+    if case["eig"]:
+        lam = stability.leading_eigenvalues(m, sim.X, k=6)
+        out["eig_final"] = lam
+    # late-time behaviour: oscillation / drift indicators of v_b(t)
+    out.update(vb_behaviour(t, vb))
+    return out
+
+
+def count_peaks(th, rel=0.01):
+    """Number of local maxima of theta that rise above min + rel (max - min)."""
+    lo, hi = th.min(), th.max()
+    if hi - lo <= 1e-9 * hi:
+        return 0
+    thr = lo + rel * (hi - lo)
+    pk = 0
+    ext = np.concatenate([[-np.inf], th, [-np.inf]])
+    for i in range(1, len(ext) - 1):
+        if ext[i] > ext[i - 1] and ext[i] >= ext[i + 1] and ext[i] > thr:
+            pk += 1
+    return pk
+
+
+def vb_behaviour(t, vb):
+    """Indicators: number of extrema of v_b(t) (significant ones, > 1 % of max|v_b|), the
+    relative change of v_b over the last quarter of the run and the time after which
+    v_b stays within 1 % of its final value."""
+    vmax = np.max(np.abs(vb))
+    if vmax == 0:
+        return {"n_extrema": 0, "late_change": 0.0, "t_settle": 0.0}
+    d = np.diff(vb)
+    tol = 1e-4 * vmax
+    s = np.sign(np.where(np.abs(d) > tol, d, 0.0))
+    s = s[s != 0]
+    n_ext = int(np.sum(s[1:] != s[:-1]))
+    t_end = t[-1]
+    i = np.searchsorted(t, 0.75 * t_end)
+    late = float(np.max(np.abs(vb[i:] - vb[-1])) / max(abs(vb[-1]), 1e-300)) if abs(vb[-1]) > 1e-9 else float("nan")
+    far = np.abs(vb - vb[-1]) > 0.01 * max(abs(vb[-1]), 1e-3 * vmax)
+    t_settle = float(t[np.flatnonzero(far)[-1] + 1]) if far.any() and np.flatnonzero(far)[-1] + 1 < len(t) else 0.0
+    return {"n_extrema": n_ext, "late_change": late, "t_settle": t_settle}
+
+
+def stab_case(N):
+    """Leading eigenvalues of the homogeneous state (perturb_amp = 0) at N cells."""
+    PETSc = _init_petsc()
+    from petsccell import params, stability
+    from petsccell.fragment1d import SimplifiedFragment
+    P = params.build({"N": N, "perturb_amp": 0.0, "progress": 0.0})
+    m = SimplifiedFragment(P, PETSc.COMM_SELF)
+    X = stability.homogeneous_state(m)
+    t0 = time.perf_counter()
+    lam_all, Vall, d = stability.leading_eigenvalues(m, X, k=10**9, vectors=True)
+    wall = time.perf_counter() - t0
+    lam, V = lam_all[:8], Vall[:, :8]
+    e = m.eq
+    K = 2.0 / P.h
+    lam_grid, lam_inf = stability.dispersion_simplified(P, e["theta"], e["c_sa"], K)
+    # discrete dispersion of the even (v_b-free) modes k = n pi/L: K = 2 sin(k h/2)/h
+    n = np.arange(2, N + 1, 2)
+    Kn = 2.0 * np.sin(n * np.pi / P.L * P.h / 2) / P.h
+    lam_n, _ = stability.dispersion_simplified(P, e["theta"], e["c_sa"], Kn)
+    # which field carries the leading eigenvector
+    fields = [f.name for f in m.fields]
+    fid = d % m.dof
+    v0 = np.abs(V[:, 0])
+    share = {fields[i]: float(np.sum(v0[fid == i] ** 2) / np.sum(v0**2)) for i in range(m.dof)
+             if np.any(fid == i)}
+    lead_field = max(share, key=share.get)
+    # theta component of the leading eigenvector: sign changes (wavenumber indicator)
+    th_vec = np.real(V[fid == m.fidx["theta"], 0])
+    zc = int(np.sum(np.sign(th_vec[1:]) != np.sign(th_vec[:-1])))
+    # leading eigenvalue of the theta branch: eigenvectors dominated by theta
+    thshare = np.sum(np.abs(Vall[fid == m.fidx["theta"], :]) ** 2, axis=0) / np.sum(np.abs(Vall) ** 2, axis=0)
+    th_branch = lam_all[thshare > 0.5]
+    lam_theta = complex(th_branch[0]) if len(th_branch) else complex("nan")
+    Phi = P.Phi0 * e["c_sa"] * e["theta"]
+    from petsccell import laws
+    dS = laws.stress_simplified(np.array(e["theta"]), P)[1]
+    dR = laws.assembly(np.array(e["theta"]), P)[1]
+    # critical wavenumber: lambda(k_c) = 0  ->  k_c^2 = -dR kappa Phi/(theta (dS + dR mu))
+    den = e["theta"] * (dS + dR * P.mu)
+    kc = float(np.sqrt(-dR * P.kappa * Phi / den)) if den > 0 else float("nan")
+    return {"N": N, "h": P.h, "lam": lam, "lead_field": lead_field, "lead_share": share[lead_field],
+            "lead_zero_crossings": zc, "lam_theta": lam_theta, "lam_grid": float(lam_grid),
+            "lam_inf": lam_inf, "lam_even_max": float(lam_n.max()), "wall": wall,
+            "theta_star": e["theta"], "c_sa_star": e["c_sa"], "Phi": Phi, "dS": float(dS),
+            "dR": float(dR), "k_c": kc, "n_dof": m.ntot, "n_diff": len(d)}
+
+
+def task(arg):
+    kind, x = arg
+    return (kind, run_case(x) if kind == "case" else stab_case(x))
+
+
+# ------------------------------------------------------------------------------ output ----
+def md_table(header, rows):
+    out = ["| " + " | ".join(header) + " |", "|" + "|".join("---" for _ in header) + "|"]
+    out += ["| " + " | ".join(str(c) for c in r) + " |" for r in rows]
+    return "\n".join(out)
+
+
+def g(x, fmt="{:+.4e}"):
+    if x is None or (isinstance(x, float) and not np.isfinite(x)):
+        return "–"
+    return fmt.format(x)
+
+
+def steady_str(r):
+    if r.get("error"):
+        return "–"
+    return f"yes, t = {r['final_t']:.0f}" if r["steady"] else f"no (t_final {r['final_t']:.0f})"
+
+
+def case_row(r, first):
+    if r.get("error"):
+        return [first, f"error: {r['error']}", "–", "–", "–", "–", "–"]
+    return [first, g(r["final_v_b"]), g(r["max_abs_v_b"], "{:.3e}"), steady_str(r), r["steps"],
+            r["newton_its"], f"{r['wall_time']:.1f}"]
+
+
+CASE_HDR = ["case", "final v_b [um/min]", "max abs v_b", "steady criterion", "steps", "Newton its",
+            "wall [s]"]
+
+
+def write_csv(path, header, rows):
+    with open(path, "w", newline="") as fh:
+        w = csv.writer(fh)
+        w.writerow(header)
+        w.writerows(rows)
+
+
+def machine():
+    un = subprocess.run(["uname", "-a"], capture_output=True, text=True).stdout.strip()
+    npr = subprocess.run(["nproc"], capture_output=True, text=True).stdout.strip()
+    return un, npr
+
+
+# ------------------------------------------------------------------------------- plots ----
+def plots(res, stab):
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    R = case_lookup(res)
+
+    # (a) v_b(t) and final profiles of the default case
+    r = R["default"]
+    fig, ax = plt.subplots(1, 1, figsize=(6.5, 3.6))
+    ax.plot(r["t"], r["vb"], "k-")
+    ax.axhline(0, color="0.7", lw=0.8)
+    ax.set_xlabel("t [min]")
+    ax.set_ylabel("v_b [um/min]")
+    ax.set_title(f"default reading, N = 200, Adh0 = 3, Arp0 = 10: final v_b = {r['final_v_b']:+.4f} um/min",
+                 fontsize=9)
+    fig.tight_layout()
+    fig.savefig(os.path.join(OUT, "default_vb.png"), dpi=110)
+    plt.close(fig)
+    profile_figure(R["default"], os.path.join(OUT, "default_profiles.png"), plt)
+    for cid in ("printed_R_amax2", "kappa_table"):
+        if R.get(cid) and not R[cid].get("error") and "profiles" in R[cid]:
+            profile_figure(R[cid], os.path.join(OUT, f"{cid}_profiles.png"), plt)
+
+    # (c) sweeps: final v_b
+    fig, ax = plt.subplots(1, 2, figsize=(11, 4))
+    for N, sty in ((200, "o-"), (400, "s--")):
+        va = [R[f"adh{a:g}_N{N}"]["final_v_b"] for a in ADH]
+        ax[0].semilogx(ADH, np.abs(va), sty, label=f"N = {N}")
+        vr = [R[f"arp{a:g}_N{N}"]["final_v_b"] for a in ARP]
+        ax[1].plot(ARP, np.abs(vr), sty, label=f"N = {N}")
+    ax[0].set_xlabel("Adh0")
+    ax[1].set_xlabel("Arp0 [uM]")
+    for a in ax:
+        a.set_ylabel("|final v_b| [um/min]")
+        a.legend()
+        a.grid(alpha=0.3)
+    ax[0].set_title("Arp0 = 10 (paper: saturation in Adh0)", fontsize=9)
+    ax[1].set_title("Adh0 = 3 (paper: interior optimum in Arp0)", fontsize=9)
+    fig.tight_layout()
+    fig.savefig(os.path.join(OUT, "sweeps_vb.png"), dpi=110)
+    plt.close(fig)
+
+    # (c) v_b(t) of all sweep cases and their final theta profiles
+    for N in (200, 400):
+        fig, ax = plt.subplots(2, 2, figsize=(12, 7.5))
+        for a in ADH:
+            rr = R[f"adh{a:g}_N{N}"]
+            ax[0, 0].plot(rr["t"], rr["vb"], label=f"Adh0 = {a:g}")
+            ax[1, 0].plot(rr["profiles"]["x"], rr["profiles"]["theta"], label=f"Adh0 = {a:g}")
+        for a in ARP:
+            rr = R[f"arp{a:g}_N{N}"]
+            ax[0, 1].plot(rr["t"], rr["vb"], label=f"Arp0 = {a:g}")
+            ax[1, 1].plot(rr["profiles"]["x"], rr["profiles"]["theta"], label=f"Arp0 = {a:g}")
+        for a in ax[0]:
+            a.set_xlabel("t [min]")
+            a.set_ylabel("v_b [um/min]")
+            a.axhline(0, color="0.7", lw=0.8)
+            a.legend(fontsize=7)
+        for a in ax[1]:
+            a.set_xlabel("y [um]")
+            a.set_ylabel("final theta")
+            a.set_yscale("log")
+            a.legend(fontsize=7)
+        ax[0, 0].set_title(f"Adh0 sweep (Arp0 = 10), N = {N}", fontsize=9)
+        ax[0, 1].set_title(f"Arp0 sweep (Adh0 = 3), N = {N}", fontsize=9)
+        fig.tight_layout()
+        fig.savefig(os.path.join(OUT, f"sweeps_vbt_N{N}.png"), dpi=110)
+        plt.close(fig)
+
+    # long runs: v_b(t) of Arp0 = 2, 4, 7 in detail
+    fig, ax = plt.subplots(1, 3, figsize=(13, 3.6))
+    for i, a in enumerate((2.0, 4.0, 7.0)):
+        for N, sty in ((200, "-"), (400, "--")):
+            rr = R[f"arp{a:g}_N{N}"]
+            ax[i].plot(rr["t"], rr["vb"], sty, label=f"N = {N} ({rr['steps']} steps)")
+        ax[i].set_title(f"Arp0 = {a:g}, Adh0 = 3", fontsize=9)
+        ax[i].set_xlabel("t [min]")
+        ax[i].set_ylabel("v_b [um/min]")
+        ax[i].axhline(0, color="0.7", lw=0.8)
+        ax[i].legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(os.path.join(OUT, "arp_long_runs_vbt.png"), dpi=110)
+    plt.close(fig)
+
+    # (d) grid study
+    fig, ax = plt.subplots(1, 2, figsize=(12, 4))
+    for N in GRID:
+        rr = R[f"grid_N{N}"]
+        ax[0].plot(rr["t"], rr["vb"], label=f"N = {N}")
+        ax[1].plot(rr["profiles"]["x"], rr["profiles"]["theta"], label=f"N = {N}")
+    ax[0].set_xlabel("t [min]")
+    ax[0].set_ylabel("v_b [um/min]")
+    ax[0].axhline(0, color="0.7", lw=0.8)
+    ax[1].set_xlabel("y [um]")
+    ax[1].set_ylabel("final theta")
+    for a in ax:
+        a.legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(os.path.join(OUT, "grid_study.png"), dpi=110)
+    plt.close(fig)
+
+    # (e) stability: discrete and continuum dispersion relation, leading eigenvalue vs N
+    fig, ax = plt.subplots(1, 2, figsize=(12, 4))
+    s0 = stab[0]
+    k = np.logspace(-1, 2.5, 400)
+    th, dS, dR, Phi = s0["theta_star"], s0["dS"], s0["dR"], s0["Phi"]
+    mu, kap = s0["mu"], s0["kappa"]
+    lam_c = th * dS * k**2 / (mu * th * k**2 + kap * Phi) + dR
+    ax[0].semilogx(k, lam_c, "k-", label="continuum  θS′k²/(μθk²+κΦ)+R′")
+    ax[0].axhline(s0["lam_inf"], color="k", ls=":", lw=0.8, label=f"k→∞: S′/μ+R′ = {s0['lam_inf']:.4f}/min")
+    for s in stab:
+        ax[0].plot([np.pi / s["h"]], [s["lam_theta"].real], "o", label=f"N = {s['N']}: θ-branch leading λ")
+    ax[0].axhline(0, color="0.6", lw=0.8)
+    ax[0].set_xlabel("wavenumber k [1/um] (grid cut-off k = π/h)")
+    ax[0].set_ylabel("growth rate [1/min]")
+    ax[0].set_ylim(-0.4, 0.15)
+    ax[0].legend(fontsize=7)
+    Ns = [s["N"] for s in stab]
+    ax[1].plot(Ns, [s["lam"][0].real for s in stab], "o-", label="leading eigenvalue (all modes)")
+    ax[1].plot(Ns, [s["lam_theta"].real for s in stab], "s--", label="leading θ-branch eigenvalue")
+    ax[1].plot(Ns, [s["lam_grid"] for s in stab], "x:", label="dispersion at K = 2/h")
+    ax[1].axhline(s0["lam_inf"], color="k", ls=":", lw=0.8, label="continuum k→∞")
+    ax[1].axhline(0, color="0.6", lw=0.8)
+    ax[1].set_xscale("log")
+    ax[1].set_xlabel("N")
+    ax[1].set_ylabel("growth rate [1/min]")
+    ax[1].legend(fontsize=7)
+    fig.tight_layout()
+    fig.savefig(os.path.join(OUT, "stability_homogeneous.png"), dpi=110)
+    plt.close(fig)
+
+
+def profile_figure(r, path, plt):
+    p = r["profiles"]
+    fig, ax = plt.subplots(2, 2, figsize=(11, 7))
+    ax[0, 0].plot(p["x"], p["theta"], "k-")
+    ax[0, 0].set_ylabel("theta")
+    ax[0, 0].set_title(f"{r['label']}: final state, t = {r['final_t']:.0f} min, v_b = {r['final_v_b']:+.4e} um/min",
+                       fontsize=9)
+    for k in ("c_f", "c_a", "c_s", "c_sa"):
+        ax[0, 1].plot(p["x"], p[k], label=k)
+    ax[0, 1].set_ylabel("integrins [1/um^2]")
+    ax[0, 1].set_yscale("log")
+    ax[0, 1].legend(fontsize=8)
+    ax[1, 0].plot(p["xf"], p["v"], label="v~ (relative to the cell)")
+    ax[1, 0].plot(p["xf"], p["v"] + r["final_v_b"], "--", label="v~ + v_b (lab frame)")
+    ax[1, 0].axhline(0, color="0.7", lw=0.8)
+    ax[1, 0].set_ylabel("network velocity [um/min]")
+    ax[1, 0].legend(fontsize=8)
+    ax[1, 1].plot(p["xf"], p["F"], "r-")
+    ax[1, 1].axhline(0, color="0.7", lw=0.8)
+    ax[1, 1].set_ylabel("traction F = Phi0 c_sa theta v_c [Pa/um]")
+    for a in ax.ravel():
+        a.set_xlabel("y [um] (cell frame)")
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+# -------------------------------------------------------------------------------- main ----
+def main():
+    os.makedirs(OUT, exist_ok=True)
+    t_start = time.perf_counter()
+    cases = make_cases()
+    # expensive first for load balance
+    cost = lambda c: c["values"].get("N", 200) * (3 if c["values"].get("Arp0") in (2.0, 4.0, 7.0) else 1)
+    tasks = [("case", c) for c in sorted(cases, key=cost, reverse=True)]
+    tasks.insert(2, ("stab", 400))
+    tasks += [("stab", N) for N in STAB_N if N != 400]
+    res, stab = [], []
+    ctx = mp.get_context("spawn")
+    with ctx.Pool(WORKERS) as pool:
+        for kind, r in pool.imap_unordered(task, tasks):
+            (res if kind == "case" else stab).append(r)
+            print(f"  [{time.perf_counter() - t_start:6.1f} s] done {kind} "
+                  f"{r['id'] if kind == 'case' else 'N=%d' % r['N']}", file=sys.stderr, flush=True)
+    stab.sort(key=lambda s: s["N"])
+    # parameters needed for the continuum curve (same for all N)
+    _init_petsc()
+    from petsccell import params
+    P0 = params.build({})
+    for s in stab:
+        s["mu"], s["kappa"] = P0.mu, P0.kappa
+    R = case_lookup(res)
+    wall_total = time.perf_counter() - t_start
+
+    un, npr = machine()
+    today = datetime.datetime.now().astimezone().strftime("%Y-%m-%d %H:%M %Z")
+    print("# petsccell simplified-model study\n")
+    print(f"Command: `{CMD}`  (all tables below; total wall time {wall_total:.0f} s with {WORKERS} workers)\n")
+    print(f"Machine: `{un}`, nproc = {npr}; date {today}; Python {platform.python_version()}\n")
+    print("Every case: -cell_steady_tol 1e-8 -cell_t_final 20000 -cell_output_dt 10 (default "
+          "perturb_amp = +0.05: more actin at y = L).  The equivalent single-run CLI command of "
+          "every case is in runs/simplified_study/cases.csv (column 'command').\n")
+
+    # ---- (a)
+    r = R["default"]
+    print("## (a) default reading, N = 200, Adh0 = 3, Arp0 = 10\n")
+    print(f"Reproduce: `{r['command']}`\n")
+    print(md_table(CASE_HDR, [case_row(r, "default")]))
+    print(f"\ntheta in [{r['theta_min']:.4g}, {r['theta_max']:.4g}] (theta* = {r['theta_star']:.4g}); "
+          f"{r['n_peaks']} peak(s); v_b {'< 0: moves towards y = 0, away from the initial actin excess at y = L' if r['final_v_b'] < 0 else '> 0'}; "
+          f"steady residual max|F(U,0)| = {r['steady_residual']:.2e}; direct Newton steady solve from the end state: "
+          f"v_b = {r['newton_steady_v_b']:+.6e} (reason {r['newton_steady_reason']}).\n")
+    print(f"Leading eigenvalues of the final (polarized) state: "
+          + ", ".join(f"{z.real:+.3e}{z.imag:+.1e}i" for z in r["eig_final"][:4]) + "\n")
+    write_csv(os.path.join(OUT, "default_vb_t.csv"), ["t_min", "v_b_um_per_min"], zip(r["t"], r["vb"]))
+    p = r["profiles"]
+    rows = [[p["x"][i] if i < len(p["x"]) else "", *(p[k][i] if i < len(p[k]) else "" for k in
+             ("theta", "c_f", "c_a", "c_s", "c_sa")), p["xf"][i], p["v"][i], p["F"][i]]
+            for i in range(len(p["xf"]))]
+    write_csv(os.path.join(OUT, "default_profiles.csv"),
+              ["y_cell_um", "theta", "c_f", "c_a", "c_s", "c_sa", "y_face_um", "v_rel_um_per_min", "F_Pa_per_um"], rows)
+
+    # ---- (b)
+    print("## (b) readings\n")
+    rows = []
+    for cid in ("printed", "printed_R_amax2", "default", "kappa_table", "psi_exp", "psi_scale_table"):
+        rr = R[cid]
+        rd = ", ".join(f"{k}={v}" for k, v in rr["readings"].items()) or "default (R_scale=amax2, kappa=text, psi_form=hill, psi_scale=consistent)"
+        row = case_row(rr, f"{rr['label']} [{rd}]")
+        pol = "–" if rr.get("error") else ("yes" if abs(rr["final_v_b"]) > 1e-6 else "no")
+        lam = "–" if rr.get("error") else f"{rr['lam_grid']:+.4f} / {rr['lam_inf']:+.4f}"
+        rows.append(row + [pol, lam])
+    print(md_table(CASE_HDR + ["polarized", "λ(K=2/h) / λ∞ of homog. state [1/min]"], rows))
+    print("\nReproduce: " + "; ".join(f"`{R[c]['command']}`" for c in ("printed", "printed_R_amax2")) +
+          " (equivalently -options_file options/simplified_printed.opts / simplified_printed_R.opts with "
+          "-cell_t_final 20000 -cell_steady_tol 1e-8); the other rows add -cell_kappa_reading table, "
+          "-cell_psi_form exp, -cell_psi_scale table to the default command.\n")
+
+    # ---- (c)
+    print("## (c) v_b vs Adh0 (Arp0 = 10) and vs Arp0 (Adh0 = 3)\n")
+    print(f"Reproduce one point: `{R['adh1_N200']['command']}` (change -cell_Adh0 / -cell_Arp0 / -cell_N).\n")
+    hdr = ["Adh0", "v_b N=200", "v_b N=400", "rel. diff", "steady (N=200)", "steps 200/400",
+           "peaks 200/400", "λ(K=2/h) N=200 / 400 [1/min]", "λ∞ [1/min]"]
+    sweep_rows = []
+    for name, vals, key in (("Adh0", ADH, "adh"), ("Arp0", ARP, "arp")):
+        rows = []
+        for a in vals:
+            r2, r4 = R[f"{key}{a:g}_N200"], R[f"{key}{a:g}_N400"]
+            v2, v4 = r2["final_v_b"], r4["final_v_b"]
+            rel = abs(v4 - v2) / abs(v4) if abs(v4) > 1e-9 else float("nan")
+            rows.append([f"{a:g}", g(v2), g(v4), g(rel, "{:.1e}"), steady_str(r2), f"{r2['steps']}/{r4['steps']}",
+                         f"{r2['n_peaks']}/{r4['n_peaks']}", f"{r2['lam_grid']:+.4f} / {r4['lam_grid']:+.4f}",
+                         f"{r2['lam_inf']:+.4f}"])
+            for N, rr in ((200, r2), (400, r4)):
+                sweep_rows.append([name, a, N, rr["final_v_b"], rr["max_abs_v_b"], rr["steady"], rr["final_t"],
+                                   rr["steps"], rr["newton_its"], rr["wall_time"], rr["n_peaks"],
+                                   rr["theta_star"], rr["lam_grid"], rr["lam_inf"], rr["n_extrema"],
+                                   rr["t_settle"], rr["newton_steady_v_b"], rr["steady_residual"]])
+        h = list(hdr)
+        h[0] = name
+        print(md_table(h, rows) + "\n")
+    write_csv(os.path.join(OUT, "sweeps.csv"),
+              ["parameter", "value", "N", "final_v_b", "max_abs_v_b", "steady", "t_end", "steps", "newton_its",
+               "wall_s", "n_theta_peaks", "theta_star", "lam_grid", "lam_inf", "n_extrema_vb_t", "t_settle_1pct",
+               "v_b_direct_steady_newton", "steady_residual_inf"], sweep_rows)
+    print("Long runs (many steps): v_b(t) behaviour, final state check\n")
+    rows = []
+    for key, a in (("arp", 2.0), ("arp", 4.0), ("arp", 7.0), ("adh", 0.01), ("adh", 0.2)):
+        for N in (200, 400):
+            rr = R[f"{key}{a:g}_N{N}"]
+            rows.append([f"{'Arp0' if key == 'arp' else 'Adh0'} = {a:g}", N, rr["steps"], rr["n_extrema"],
+                         f"{rr['t_settle']:.0f}", steady_str(rr), g(rr["final_v_b"]),
+                         g(rr["newton_steady_v_b"]), f"{rr['steady_residual']:.1e}", rr["n_peaks"],
+                         "–" if "eig_final" not in rr else f"{rr['eig_final'][0].real:+.2e}"])
+    print(md_table(["case", "N", "steps", "extrema of v_b(t)", "t_settle (1 %) [min]", "steady criterion",
+                    "final v_b", "v_b of direct steady Newton", "max abs F(U,0)", "theta peaks",
+                    "leading eig. of final state"], rows) + "\n")
+
+    # ---- (d)
+    print("## (d) grid study (default reading)\n")
+    print(f"Reproduce: `{R['grid_N100']['command']}` with -cell_N 50, 100, 200, 400, 800.\n")
+    rows, vals = [], []
+    for N in GRID:
+        rr = R[f"grid_N{N}"]
+        vals.append(rr["final_v_b"])
+        rows.append([N, g(rr["final_v_b"], "{:+.6e}"), g(rr["max_abs_v_b"], "{:.3e}"), steady_str(rr),
+                     rr["steps"], rr["newton_its"], f"{rr['wall_time']:.1f}", rr["n_peaks"],
+                     f"{rr['lam_grid']:+.4f}"])
+    print(md_table(["N", "final v_b", "max abs v_b", "steady criterion", "steps", "Newton its", "wall [s]",
+                    "theta peaks", "λ homog. at K=2/h"], rows))
+    diffs = [(GRID[i + 1], vals[i + 1] - vals[i]) for i in range(len(vals) - 1)]
+    print("\nSuccessive differences and observed order p = log2(|d_N/2| / |d_N|):\n")
+    drows, prev = [], None
+    for N, d in diffs:
+        p = np.log2(abs(prev) / abs(d)) if prev is not None and d != 0 else float("nan")
+        drows.append([f"v({N}) - v({N // 2})", g(d), g(p, "{:.2f}")])
+        prev = d
+    print(md_table(["difference", "value [um/min]", "order p"], drows))
+    ps = [r_[2] for r_ in drows]
+    p_last = np.log2(abs(diffs[-2][1]) / abs(diffs[-1][1]))
+    v_ext = vals[-1] + diffs[-1][1] / (2**p_last - 1)
+    print(f"\nRichardson estimate from N = 200, 400, 800 (p = {p_last:.2f}): v_b(N→∞) ≈ {v_ext:+.6e} um/min\n")
+    write_csv(os.path.join(OUT, "grid.csv"), ["N", "final_v_b", "max_abs_v_b", "steady", "t_end", "steps", "newton_its",
+                                             "wall_s", "n_theta_peaks", "lam_grid"],
+              [[N, R[f"grid_N{N}"]["final_v_b"], R[f"grid_N{N}"]["max_abs_v_b"], R[f"grid_N{N}"]["steady"],
+                R[f"grid_N{N}"]["final_t"], R[f"grid_N{N}"]["steps"], R[f"grid_N{N}"]["newton_its"],
+                R[f"grid_N{N}"]["wall_time"], R[f"grid_N{N}"]["n_peaks"], R[f"grid_N{N}"]["lam_grid"]] for N in GRID])
+
+    # ---- (e)
+    print("## (e) linear stability of the homogeneous state (perturb_amp = 0)\n")
+    print("Reproduce: `" + CMD + "` (petsccell.stability.leading_eigenvalues on the state of "
+          "petsccell.stability.homogeneous_state for -cell_N N -cell_perturb_amp 0).\n")
+    s0 = stab[0]
+    print(f"theta* = {s0['theta_star']:.6g}, c_sa* = {s0['c_sa_star']:.6g} /um^2, Phi = Phi0 c_sa* theta* = "
+          f"{s0['Phi']:.6g} Pa min/um^2, S'(theta*) = {s0['dS']:.6g} Pa, R'(theta*) = {s0['dR']:.6g} /min, "
+          f"mu = {s0['mu']:g}, kappa = {s0['kappa']:g}.\n")
+    print(f"Continuum: lambda(k) = theta S' k^2/(mu theta k^2 + kappa Phi) + R', k→∞ limit S'/mu + R' = "
+          f"{s0['lam_inf']:+.6f} /min; lambda(k) = 0 at k_c = {s0['k_c']:.4g} /um (wavelength 2π/k_c = "
+          f"{2 * np.pi / s0['k_c']:.3g} um; a grid resolves k up to π/h, so the homogeneous state is unstable on "
+          f"the grid iff 2/h > ~k_c, i.e. h < {2 / s0['k_c']:.3g} um, N > {s0['N'] * s0['h'] * s0['k_c'] / 2:.1f}).\n")
+    rows = []
+    for s in stab:
+        rows.append([s["N"], f"{s['h']:.4g}", f"{s['lam'][0].real:+.6f}", s["lead_field"],
+                     f"{s['lam_theta'].real:+.6f}", f"{s['lam_grid']:+.6f}", f"{s['lam_inf']:+.6f}",
+                     f"{s['n_diff']}/{s['n_dof']}", f"{s['wall']:.1f}"])
+    print(md_table(["N", "h [um]", "leading λ [1/min]", "leading mode (field)", "θ-branch leading λ",
+                    "dispersion at K = 2/h (k = π/h)", "continuum k→∞", "differential/all unknowns",
+                    "eig wall [s]"], rows))
+    write_csv(os.path.join(OUT, "stability.csv"),
+              ["N", "h", "lam1", "lam2", "lam3", "lead_field", "lam_theta_branch", "lam_disc_K2h", "lam_inf"],
+              [[s["N"], s["h"], s["lam"][0].real, s["lam"][1].real, s["lam"][2].real, s["lead_field"],
+                s["lam_theta"].real, s["lam_grid"], s["lam_inf"]] for s in stab])
+    print("\nLeading eigenvalues of the final states (runs of (a)-(d) at N <= 200):\n")
+    rows = []
+    for rr in sorted([x for x in res if "eig_final" in x], key=lambda x: x["id"]):
+        rows.append([rr["id"], g(rr["final_v_b"]), ", ".join(f"{z.real:+.2e}" + (f"{z.imag:+.1e}i" if abs(z.imag) > 0 else "")
+                                                             for z in rr["eig_final"][:3]),
+                     "stable" if rr["eig_final"][0].real < 0 else "UNSTABLE"])
+    print(md_table(["case", "final v_b", "three leading eigenvalues [1/min]", "verdict"], rows) + "\n")
+
+    # ---- all cases CSV
+    cols = ["id", "group", "label", "error", "final_v_b", "max_abs_v_b", "steady", "final_t", "steps",
+            "rejected_steps", "newton_its", "residual_evals", "jacobian_evals", "wall_time", "theta_star",
+            "theta_min", "theta_max", "n_peaks", "lam_grid", "lam_inf", "n_extrema", "t_settle",
+            "steady_residual", "newton_steady_v_b", "command"]
+    write_csv(os.path.join(OUT, "cases.csv"), cols,
+              [[x.get(c, "") for c in cols] for x in sorted(res, key=lambda x: x["id"])])
+    plots(res, stab)
+    print(f"Figures and CSV in runs/simplified_study/ (total wall time {time.perf_counter() - t_start:.0f} s).")
+
+
+if __name__ == "__main__":
+    main()
