@@ -25,9 +25,10 @@ half cells at the tips (their outer stress is -tau); Darcy on the interior faces
 complementarity rows at the tips.  The right half-cell row is replaced by the integral
 force balance  sum_faces w_j Phi_j v_c,j + s Phi_u L v_b = 0  (the v_b row), which is
 the exact discrete sum of all Stokes rows -- an invertible row operation, so the system
-is equivalent and the force balance holds to round-off.  Slots: v at point 0 = left
-half cell, v at point N = right complementarity, p at point 0 = left complementarity,
-p at points 1..N-1 = Darcy on face j, p at point N = inert.
+is equivalent and the force balance holds to round-off.  Slots (chosen so that no
+diagonal entry vanishes, PETSc's LU does not pivot): v at points 0 and N = the tip
+complementarity rows, p at point 0 = left half cell, p at points 1..N-1 = Darcy on face j,
+p at point N = inert.
 """
 from __future__ import annotations
 
@@ -187,14 +188,17 @@ class FullFragment(Fragment1D):
         # right tip: complementarity with V_R = -v~_N (uses cell N-1 = offset -1)
         pR = pm + 0.5 * h * P.varphi * gm * v0
         compR, _ = self.tip_balance(thm, -v0, pR, C("m_b", -1), tauR)
-        rows["v"] = where(m["left"], left_half, where(m["right"], compR, stokes))
-
-        # --- pressure rows: left complementarity, Darcy on interior faces, inert at N
         pL = p0 - 0.5 * h * P.varphi * g0 * v0
         compL, _ = self.tip_balance(th, v0, pL, mb, tauL, stim=P.stim_poly)
+        # slots chosen so that the diagonal never vanishes (PETSc's LU does not pivot): the
+        # complementarity rows sit in the v~ slots of the tip faces (active: v~ = 0), the
+        # left half cell (which holds -p_0) in the p slot of cell 0
+        rows["v"] = where(m["left"], compL, where(m["right"], compR, stokes))
+
+        # --- pressure rows: left half cell, Darcy on the interior faces, inert at point N
         pscale = sc["p"]
         darcy = ((p0 - pm) - h * P.varphi * 0.5 * (g0 + gm) * v0) / pscale
-        rows["p"] = where(m["left"], compL, where(m["right"], (p0 - 0.0) / pscale, darcy))
+        rows["p"] = where(m["left"], left_half, where(m["right"], (p0 - 0.0) / pscale, darcy))
 
         # --- v_b: integral force balance (= sum of all Stokes rows)
         wts = self.trapezoid_weights(m)
@@ -231,9 +235,10 @@ class FullFragment(Fragment1D):
                                                  np.array([mbc]), tau, stim=stim)
             d[f"tips/V_{side}"] = V
             d[f"tips/tau_{side}"] = tau
-            d[f"tips/p_poly_{side}"] = float((1 + stim) * (pf + pc)[0])
-            d[f"tips/drive_{side}"] = float(D[0])
-            d[f"tips/resistance_{side}"] = float(r[0])
+            one = lambda x: float(np.ravel(x)[0])
+            d[f"tips/p_poly_{side}"] = (1 + stim) * one(pf + pc)
+            d[f"tips/drive_{side}"] = one(D)
+            d[f"tips/resistance_{side}"] = one(r)
             d[f"tips/theta_{side}"] = thc
         d["diagnostics/myosin_total"] = np.sum(P.h * (f["m_f"][:-1] + f["m_b"][:-1]))
         return d

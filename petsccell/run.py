@@ -66,8 +66,9 @@ class Simulation:
         ts.setMaxSteps(10**9)
         ts.setExactFinalTime(PETSc.TS.ExactFinalTime.MATCHSTEP)
         ts.setTimeStep(1e-3)
-        ts.setMaxSNESFailures(-1)
+        ts.setMaxSNESFailures(200)
         ts.setMaxStepRejections(-1)
+        _default_option(self.prefix, "ts_adapt_dt_min", "1e-10")
         _default_option(self.prefix, "ts_adapt_type", "basic")
         snes = ts.getSNES()
         snes.setType(PETSc.SNES.Type.NEWTONLS)
@@ -99,7 +100,10 @@ class Simulation:
         m = self.model
         X = m.createGlobalVec()
         m.initial_state(X)
-        m.solve_algebraic(0.0, X)
+        reason = m.solve_algebraic(0.0, X)
+        if reason < 0:
+            raise SimulationError(f"no consistent initial state: the algebraic equations did not converge "
+                                  f"(SNES reason {reason}; try -init_snes_monitor)")
         return X
 
     # -------------------------------------------------------------------- run ----
@@ -134,7 +138,9 @@ class Simulation:
             if self.failure is not None or ts.getConvergedReason() < 0 or self.steady:
                 break
             if tb < t_end:     # re-make the algebraic unknowns consistent with the new RHS
-                m.solve_algebraic(tb, X)
+                if m.solve_algebraic(tb, X) < 0:
+                    self.failure = f"no consistent state after the switch at t = {tb:g} min"
+                    break
         ts.setMaxTime(t_end)
         reason = ts.getConvergedReason()
         stats = self.stats(ts, X)
@@ -220,7 +226,9 @@ class Simulation:
                 # BDF interpolation of the differential unknowns, then the algebraic ones
                 # (v~, v_b) projected back onto the constraints at that time
                 ts.interpolate(self._next_out, self._Y)
-                self.model.solve_algebraic(self._next_out, self._Y, prefix="output_")
+                if self.model.solve_algebraic(self._next_out, self._Y, prefix="output_") < 0:
+                    self.failure = f"projection of the output state at t = {self._next_out:g} min failed"
+                    return
                 self._write(self._next_out, self._Y)
             self._next_out += P.output_dt
         if self.failure is not None:      # stops at the next post-step
