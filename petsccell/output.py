@@ -84,3 +84,32 @@ class RunWriter:
         if self.f is not None:
             self.f.close()
             self.f = None
+
+
+def read_state(path, model, index=-1):
+    """Fields and globals of record ``index`` of a run file, as full arrays over the N+1
+    DMDA points (cell fields padded with their homogeneous value at the inert point).
+    Raises ValueError (one line) if the file does not fit the model."""
+    import h5py
+    try:
+        f = h5py.File(path, "r", swmr=True)
+    except OSError as e:
+        raise ValueError(f"cannot read restart file '{path}' ({e.strerror or e})") from None
+    with f:
+        if "fields" not in f or len(f["t"]) == 0:
+            raise ValueError(f"restart file '{path}' holds no records")
+        out = {}
+        for fl in model.fields:
+            key = "fields/" + fl.name
+            if key not in f:
+                raise ValueError(f"restart file '{path}' has no field '{fl.name}' (model {model.P.model}?)")
+            a = np.asarray(f[key][index], dtype=float)
+            n = model.N + 1 if fl.grid == "face" else model.N
+            if a.shape != (n,):
+                raise ValueError(f"restart file '{path}': field '{fl.name}' has {a.shape[0]} values, "
+                                 f"the model needs {n} (same -cell_N?)")
+            if fl.grid != "face":
+                a = np.append(a, model.eq.get(fl.name, 0.0))
+            out[fl.name] = a
+        g = {"v_b": float(f["v_b"][index])}
+    return out, g

@@ -99,7 +99,12 @@ class Simulation:
         """Initial fields, with the algebraic unknowns (v~, v_b) made consistent."""
         m = self.model
         X = m.createGlobalVec()
-        m.initial_state(X)
+        if self.P.restart:
+            from .output import read_state
+            f, g = read_state(self.P.restart, m)
+            m.scatter_from(f, g, X)
+        else:
+            m.initial_state(X)
         reason = m.solve_algebraic(0.0, X)
         if reason < 0:
             raise SimulationError(f"no consistent initial state: the algebraic equations did not converge "
