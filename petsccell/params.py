@@ -79,7 +79,7 @@ READINGS = [
             {"one": "stress parameters (psi0, sigma0, mu, varphi, Phi0) as in the table",
              "x400": "psi0, sigma0, mu, varphi, Phi0 in units of 400 Pa (the pi0 text/table ratio)",
              "x400_internal": "only mu, psi0, sigma0 x 400 (varphi, Phi0 as in the table)"},
-            "one", "note item 9", "scale of the table's stress parameters (full model)",
+            "x400_internal", "note item 9", "scale of the table's stress parameters (full model only)",
             printed="one"),
     Reading("force_sign",
             {"zeroforce": "Phi_u L v_b = -int Phi v_c (eqs. ZeroForce, Tension_u)",
@@ -303,8 +303,8 @@ def derive(P: Params) -> Params:
     # reading -cell_stress_scale: the table's stress parameters in units of 400 Pa.  The
     # values used (and stored in run files) are the scaled ones; derive() runs once.
     if not getattr(P, "_scaled", False):
-        f = 400.0 if P.readings["stress_scale"] != "one" else 1.0
-        f2 = f if P.readings["stress_scale"] == "x400" else 1.0
+        f = 400.0 if P.readings["stress_scale"] != "one" and P.model == "full" else 1.0
+        f2 = f if P.readings["stress_scale"] == "x400" else 1.0   # (the simplified model: psi_scale)
         P.mu, P.psi0, P.sigma0 = P.mu * f, P.psi0 * f, P.sigma0 * f
         P.varphi, P.Phi0 = P.varphi * f2, P.Phi0 * f2
         P.stress_factor, P._scaled = f, True

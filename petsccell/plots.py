@@ -1,54 +1,94 @@
-"""Figures from a run file (h5py + matplotlib, no PETSc): `petsccell plot FILE.h5`."""
+"""Figures from a run file (h5py + matplotlib, no PETSc): `petsccell plot FILE.h5`.
+
+Panels as in the paper's Figs. TauSym/TauPol: (a) F-actin a = a_max theta, m_f, m_b with
+the traction F and the cortical velocity v_c; (b) the four integrin states; (c) v_b(t)
+(and the tip velocities V in the full model); (d) the network velocity relative to the
+cell and, in the full model, the pressure p.
+"""
 from __future__ import annotations
 
 import numpy as np
 
 
-def plot_run(path, png):
+def _load(path, index=-1):
     import h5py
+    with h5py.File(path, "r", swmr=True) as f:
+        d = {"t": f["t"][:], "v_b": f["v_b"][:], "x": f["x"][:], "x_faces": f["x_faces"][:],
+             "fields": {k: f["fields"][k][index] for k in f["fields"]},
+             "F": f["force/F"][index] if "force/F" in f else None,
+             "tips": {k: f["tips"][k][:] for k in f["tips"]} if "tips" in f else {},
+             "title": str(f.attrs.get("command_line", path)),
+             "a_max": float(f.attrs.get("param:a_max", 800.0)),
+             "kappa": float(f.attrs.get("param:kappa", 1.0))}
+    d["t_index"] = d["t"][index]
+    return d
+
+
+def plot_run(path, png, index=-1):
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    with h5py.File(path, "r", swmr=True) as f:
-        t, vb = f["t"][:], f["v_b"][:]
-        x, xf = f["x"][:], f["x_faces"][:]
-        fl = {k: f["fields"][k][-1] for k in f["fields"]}
-        F = f["force/F"][-1] if "force/F" in f else None
-        title = f.attrs.get("command_line", path)
-        amax = float(f.attrs.get("param:a_max", 800.0))
+    d = _load(path, index)
+    fl, x, xf = d["fields"], d["x"], d["x_faces"]
+    vb = d["v_b"][index]
+    vc = d["kappa"] * fl["v"] + vb                 # cortical velocity on the faces
     fig, ax = plt.subplots(2, 2, figsize=(11, 7.5))
+
     a = ax[0, 0]
-    a.plot(t, vb, "k-")
-    a.axhline(0, color="0.7", lw=0.8)
-    a.set_xlabel("t [min]")
-    a.set_ylabel("v_b [um/min]")
-    a.set_title("migration speed")
-    a = ax[0, 1]
-    a.plot(x, amax * fl["theta"], label="a = a_max theta [uM]")
-    for k in ("m_f", "m_b"):
+    a.plot(x, d["a_max"] * fl["theta"], "k-", label="a [uM]")
+    for k, st in (("m_f", "b--"), ("m_b", "b-")):
         if k in fl:
-            a.plot(x, fl[k], label=f"{k} [uM]")
-    a.set_xlabel("y [um] (front at y = L for v_b > 0)")
-    a.legend(fontsize=8)
-    a.set_title(f"final profiles, t = {t[-1]:.4g} min")
-    a = ax[1, 0]
+            a.plot(x, fl[k], st, label=f"{k} [uM]")
+    a.set_xlabel("y [um] (front at y = L when v_b > 0)")
+    a.set_ylabel("concentrations [uM]")
+    b = a.twinx()
+    if d["F"] is not None:
+        b.plot(xf, d["F"], "r-", lw=0.9, label="F [Pa/um]")
+    b.plot(xf, vc, "g-", lw=0.9, label="v_c [um/min]")
+    b.axhline(0, color="0.8", lw=0.6)
+    b.set_ylabel("F [Pa/um], v_c [um/min]")
+    h1, l1 = a.get_legend_handles_labels()
+    h2, l2 = b.get_legend_handles_labels()
+    a.legend(h1 + h2, l1 + l2, fontsize=7, loc="upper center")
+    a.set_title(f"(a) profiles at t = {d['t_index']:.4g} min, v_b = {vb:+.4g} um/min", fontsize=9)
+
+    a = ax[0, 1]
     for k in ("c_sa", "c_s", "c_f", "c_a"):
         if k in fl:
             a.plot(x, fl[k], label=k)
     a.set_xlabel("y [um]")
     a.set_ylabel("integrins [1/um^2]")
+    a.set_yscale("log")
     a.legend(fontsize=8)
+    a.set_title("(b) integrin states", fontsize=9)
+
+    a = ax[1, 0]
+    a.plot(d["t"], d["v_b"], "k-", label="v_b")
+    for side, st in (("left", "b-"), ("right", "r-")):
+        k = f"V_{side}"
+        if k in d["tips"]:
+            a.plot(d["t"], d["tips"][k], st, lw=0.8, label=f"V {side} tip")
+    a.axhline(0, color="0.7", lw=0.8)
+    a.axvline(d["t_index"], color="0.85", lw=0.8)
+    a.set_xlabel("t [min]")
+    a.set_ylabel("[um/min]")
+    a.legend(fontsize=8)
+    a.set_title("(c) migration speed" + (" and tip polymerization" if d["tips"] else ""), fontsize=9)
+
     a = ax[1, 1]
-    a.plot(xf, fl["v"], label="v~ (relative to cell) [um/min]")
-    a.plot(xf, fl["v"] + vb[-1], "--", label="v = v~ + v_b [um/min]")
+    a.plot(xf, fl["v"], "k-", label="v~ = v - v_b [um/min]")
+    a.axhline(0, color="0.8", lw=0.6)
     a.set_xlabel("y [um]")
-    if F is not None:
+    a.set_ylabel("network velocity relative to the cell")
+    if "p" in fl:
         b = a.twinx()
-        b.plot(xf, F, "r-", lw=0.8)
-        b.set_ylabel("traction F [Pa/um]", color="r")
+        b.plot(x, fl["p"], "m-", lw=0.9)
+        b.set_ylabel("p [Pa]", color="m")
     a.legend(fontsize=8, loc="upper left")
-    fig.suptitle(str(title)[:140], fontsize=8)
+    a.set_title("(d) flow" + (" and pressure" if "p" in fl else ""), fontsize=9)
+
+    fig.suptitle(d["title"][:150], fontsize=7)
     fig.tight_layout()
     fig.savefig(png, dpi=110)
     plt.close(fig)

@@ -80,16 +80,30 @@ def leading_eigenvalues(model, X, k=6, t=0.0, vectors=False):
     """The k eigenvalues of largest real part (largest first) of the linearization of the
     1-rank ``model`` about the steady state ``X``: lambda B_dd x = -S x.
 
-    With vectors=True also returns the eigenvectors over the differential unknowns and the
-    differential index set: (lam, V, d)."""
+    With vectors=True also returns their eigenvectors over the differential unknowns (by
+    inverse iteration, columns normalized to unit 2-norm) and the differential index set:
+    (lam, V, d)."""
     M, d, _ = reduced_operator(model, X, t)
-    if vectors:
-        lam, V = np.linalg.eig(M)
-        o = np.argsort(-lam.real)[:k]
-        return lam[o], V[:, o], d
     lam = np.linalg.eigvals(M)
-    o = np.argsort(-lam.real)[:k]
-    return lam[o]
+    lam = lam[np.argsort(-lam.real)][:k]
+    if not vectors:
+        return lam
+    V = np.column_stack([eigenvector(M, z) for z in lam]) if len(lam) else np.zeros((len(d), 0))
+    return lam, V, d
+
+
+def eigenvector(M, lam, its=3):
+    """Eigenvector of M for the (computed) eigenvalue lam by shifted inverse iteration."""
+    n = M.shape[0]
+    scale = max(np.max(np.abs(M)), 1e-300)
+    shift = lam + 1e-10 * scale * (1 + 1j if np.iscomplexobj(lam) or np.iscomplex(lam) else 1)
+    A = M - shift * np.eye(n)
+    x = np.ones(n, dtype=complex if np.iscomplex(lam) else float)
+    x = x + 0.1 * np.sin(np.arange(n))          # generic start vector
+    for _ in range(its):
+        x = np.linalg.solve(A, x)
+        x = x / np.linalg.norm(x)
+    return x
 
 
 def homogeneous_state(model):
