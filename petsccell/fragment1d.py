@@ -73,18 +73,32 @@ class Fragment1D(StencilDAE):
         f = {}
         for fl in self.fields:
             f[fl.name] = np.full(self.npts, float(e.get(fl.name, 0.0)))
-        s = np.pi * (x / P.L - 0.5)
-        f["theta"] = e["theta"] * (1.0 + P.perturb_amp * np.sin(s) + P.perturb_sym * np.cos(s))
-        f["theta"][-1] = e["theta"]
+        if P.perturb_time <= 0.0:
+            f["theta"] = f["theta"] * self.perturbation_factor()
         return f, {g.name: 0.0 for g in self.globals}
+
+    def perturbation_factor(self):
+        """1 + A sin(pi (y/L - 1/2)) + B cos(pi (y/L - 1/2)) on the N+1 points (1 at the inert one)."""
+        P = self.P
+        s = np.pi * (np.append(self.x_cells(), P.L) / P.L - 0.5)
+        fac = 1.0 + P.perturb_amp * np.sin(s) + P.perturb_sym * np.cos(s)
+        fac[-1] = 1.0
+        return fac
+
+    def perturb(self, X):
+        """Multiply theta in X by the perturbation factor (the protocol at -cell_perturb_time)."""
+        fac = self.perturbation_factor()[self.xs:self.xe]
+        a = X.getArray()
+        n = (self.xe - self.xs) * self.dof
+        a[:n].reshape(-1, self.dof)[:, self.fidx["theta"]] *= fac
 
     def initial_state(self, X):
         f, g = self.initial_fields()
         self.scatter_from(f, g, X)
 
     def breakpoints(self):
-        """Times at which the right-hand side switches (time steps must land on them)."""
-        return []
+        """Times at which the right-hand side or the state switches (steps land on them)."""
+        return [self.P.perturb_time] if self.P.perturb_time > 0 else []
 
     # ----------------------------------------------------------- operators ----
     def divergence(self, c, cm, cp, w0, w1, m, flux_left=0.0, flux_right=0.0, outside=None):

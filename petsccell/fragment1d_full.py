@@ -89,9 +89,10 @@ class FullFragment(Fragment1D):
 
     def breakpoints(self):
         P = self.P
+        b = super().breakpoints()
         if P.pulse_rate > 0:
-            return [P.pulse_start, P.pulse_start + P.pulse_duration]
-        return []
+            b += [P.pulse_start, P.pulse_start + P.pulse_duration]
+        return b
 
     # ---------------------------------------------------------- tip laws ----
     def tip_balance(self, th_cell, V, p_tip, mb_cell, tau, stim=0.0):

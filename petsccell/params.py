@@ -184,6 +184,8 @@ PARAMS = [
           "(>0: more actin towards the front x = L)", bounds="any", group="run"),
     Param("perturb_sym", 0.0, "1", "relative amplitude of the even (central bump) initial theta "
           "perturbation, the paper's unpolarized initial condition", bounds="any", group="run"),
+    Param("perturb_time", 0.0, "min", "apply the theta perturbations at this time instead of t = 0 "
+          "(e.g. to the resting state)", group="run"),
     # protocols (full model): myosin pulse (Fig. PolStab), one-sided polymerization stimulus
     Param("pulse_rate", 0.0, "1/min", "extra m_f -> m_b activation rate alpha_m^+ in the pulse region",
           group="protocol"),

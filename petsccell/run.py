@@ -143,6 +143,9 @@ class Simulation:
             if self.failure is not None or ts.getConvergedReason() < 0 or self.steady:
                 break
             if tb < t_end:     # re-make the algebraic unknowns consistent with the new RHS
+                if P.perturb_time > 0 and abs(tb - P.perturb_time) < 1e-12:
+                    m.perturb(X)
+                    self.log(f"  perturbation of theta applied at t = {tb:g} min")
                 if m.solve_algebraic(tb, X) < 0:
                     self.failure = f"no consistent state after the switch at t = {tb:g} min"
                     break
