@@ -463,7 +463,7 @@ class StencilDAE:
             m = np.concatenate([m, np.zeros(self.ng, dtype=bool)])
         return m
 
-    def solve_algebraic(self, t, X, fix="differential", prefix="init_", rtol=1e-12, atol=1e-12):
+    def solve_algebraic(self, t, X, fix="differential", prefix="init_", rtol=1e-12, atol=1e-12, lag=1):
         """Solve F(t, X, 0) = 0 with Newton (LU), in place.
 
         fix = "differential": only the algebraic rows are solved, the differential unknowns
@@ -471,12 +471,14 @@ class StencilDAE:
         projection of interpolated output states onto the constraints).
         fix = None: all rows (a steady state in the cell frame).  Options prefix ``prefix``
         (e.g. -init_snes_monitor).  The SNES is kept for the next call with the same
-        (fix, prefix).  Returns the SNES converged reason."""
+        (fix, prefix); with lag > 1 its Jacobian and factorization are reused for ``lag``
+        Newton iterations across solves (cheap repeated projections).  Returns the SNES
+        converged reason."""
         key = (fix, prefix)
         if not hasattr(self, "_alg"):
             self._alg = {}
         if key not in self._alg:
-            self._alg[key] = self._make_algebraic_snes(fix, prefix, rtol, atol)
+            self._alg[key] = self._make_algebraic_snes(fix, prefix, rtol, atol, lag)
         snes, ctx = self._alg[key]
         ctx["t"] = t
         X.copy(ctx["X0"])
@@ -484,7 +486,7 @@ class StencilDAE:
         self.last_algebraic_its = snes.getIterationNumber()
         return snes.getConvergedReason()
 
-    def _make_algebraic_snes(self, fix, prefix, rtol, atol):
+    def _make_algebraic_snes(self, fix, prefix, rtol, atol, lag=1):
         J = self.matrix()
         I = self._coo_rows
         fixed = self._owned_kind_mask("differential") if fix == "differential" else None
@@ -519,6 +521,12 @@ class StencilDAE:
 
         snes = PETSc.SNES().create(comm=self.comm)
         snes.setOptionsPrefix(prefix)
+        if lag > 1:   # reuse Jacobian and factorization across solves (petsc4py has no setter)
+            opts = PETSc.Options(prefix)
+            for k, v in (("snes_lag_jacobian", lag), ("snes_lag_jacobian_persists", "1"),
+                         ("snes_lag_preconditioner", lag), ("snes_lag_preconditioner_persists", "1")):
+                if not opts.hasName(k):
+                    opts.setValue(k, v)
         snes.setFunction(fun, self.createGlobalVec())
         Jc = J.duplicate(copy=False)
         snes.setJacobian(jac, Jc, Jc)

@@ -8,19 +8,21 @@ Contract (later issues and users rely on it):
   /diagnostics/<name> (n,) scalar diagnostics (force_balance, actin_mass, ...)
   /run/finished (0/1), /run/stats (k,) with names in its attribute 'names'
   root attributes: every parameter value, the readings, units, versions, command line.
-Every record is flushed; the file is in SWMR mode, so a killed run leaves a readable
-file holding every record written before the kill.
+Records are written and flushed at least once a second of wall time (and every 256
+records); the file is in SWMR mode, so a killed run leaves a readable file holding every
+record flushed before the kill (at most the last second of records is lost).
 """
 from __future__ import annotations
 
 import json
 import os
+import time
 
 import numpy as np
 
 
 class RunWriter:
-    def __init__(self, path, model, attrs, stats_names=()):
+    def __init__(self, path, model, attrs, stats_names=(), flush_s=1.0):
         import h5py
         self.path = path
         d = os.path.dirname(os.path.abspath(path))
@@ -50,6 +52,8 @@ class RunWriter:
         self.f.swmr_mode = True
         self.n = 0
         self.model = model
+        self.buf, self.flush_s, self.flush_n = [], flush_s, 256
+        self._last = time.perf_counter()
 
     def _mk(self, name, shape, unit, meaning=""):
         ds = self.f.create_dataset(name, shape=(0,) + shape, maxshape=(None,) + shape,
@@ -59,29 +63,41 @@ class RunWriter:
             ds.attrs["meaning"] = meaning
         self.ds[name] = ds
 
-    def _append(self, name, val):
-        ds = self.ds[name]
-        ds.resize(self.n + 1, axis=0)
-        ds[self.n] = val
-
     def write(self, t, fields, globals_, diag):
-        self._append("t", t)
-        self._append("v_b", globals_["v_b"])
+        """Queue one record; records reach the file (and are flushed) at least every
+        ``flush_s`` seconds of wall time and every ``flush_n`` records."""
+        rec = {"t": t, "v_b": globals_["v_b"]}
         for fl in self.model.fields:
             a = fields[fl.name]
-            self._append("fields/" + fl.name, a if fl.grid == "face" else a[:-1])
+            rec["fields/" + fl.name] = a if fl.grid == "face" else a[:-1]
         for name in self.diag_names:
-            self._append(name, diag[name])
-        self.n += 1
+            rec[name] = diag[name]
+        self.buf.append(rec)
+        now = time.perf_counter()
+        if len(self.buf) >= self.flush_n or now - self._last >= self.flush_s:
+            self.flush()
+
+    def flush(self):
+        if not self.buf:
+            return
+        k = len(self.buf)
+        for name, ds in self.ds.items():
+            ds.resize(self.n + k, axis=0)
+            ds[self.n:self.n + k] = np.array([r[name] for r in self.buf])
+        self.n += k
+        self.buf = []
         self.f.flush()
+        self._last = time.perf_counter()
 
     def finish(self, stats):
+        self.flush()
         self.f["run/stats"][...] = np.array([stats.get(k, np.nan) for k in self.stats_names], dtype=float)
         self.f["run/finished"][()] = 1
         self.f.flush()
 
     def close(self):
         if self.f is not None:
+            self.flush()
             self.f.close()
             self.f = None
 

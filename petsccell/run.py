@@ -135,21 +135,12 @@ class Simulation:
         ts.setMonitor(self._monitor)
         ts.setPostStep(self._poststep)
         # integrate segment by segment so that steps land on the protocol switch times
-        t_end = ts.getMaxTime()
-        stops = sorted(b for b in m.breakpoints() if ts.getTime() < b < t_end) + [t_end]
-        for tb in stops:
-            ts.setMaxTime(tb)
-            ts.solve(X)
-            if self.failure is not None or ts.getConvergedReason() < 0 or self.steady:
-                break
-            if tb < t_end:     # re-make the algebraic unknowns consistent with the new RHS
-                if P.perturb_time > 0 and abs(tb - P.perturb_time) < 1e-12:
-                    m.perturb(X)
-                    self.log(f"  perturbation of theta applied at t = {tb:g} min")
-                if m.solve_algebraic(tb, X) < 0:
-                    self.failure = f"no consistent state after the switch at t = {tb:g} min"
-                    break
-        ts.setMaxTime(t_end)
+        try:
+            self._integrate(ts, X)
+        except BaseException:
+            if self.writer is not None:      # keep what was computed (Ctrl-C, PETSc errors)
+                self.writer.close()
+            raise
         reason = ts.getConvergedReason()
         stats = self.stats(ts, X)
         if self.failure is None and reason < 0:
@@ -166,6 +157,25 @@ class Simulation:
         if self.failure:
             raise SimulationError(self.failure)
         return stats
+
+    def _integrate(self, ts, X):
+        """ts.solve segment by segment, so that steps land on the protocol switch times."""
+        P, m = self.P, self.model
+        t_end = ts.getMaxTime()
+        stops = sorted(b for b in m.breakpoints() if ts.getTime() < b < t_end) + [t_end]
+        for tb in stops:
+            ts.setMaxTime(tb)
+            ts.solve(X)
+            if self.failure is not None or ts.getConvergedReason() < 0 or self.steady:
+                break
+            if tb < t_end:     # re-make the algebraic unknowns consistent with the new RHS
+                if P.perturb_time > 0 and abs(tb - P.perturb_time) < 1e-12:
+                    m.perturb(X)
+                    self.log(f"  perturbation of theta applied at t = {tb:g} min")
+                if m.solve_algebraic(tb, X) < 0:
+                    self.failure = f"no consistent state after the switch at t = {tb:g} min"
+                    break
+        ts.setMaxTime(t_end)
 
     def stats(self, ts, X):
         snes = ts.getSNES()
@@ -234,7 +244,7 @@ class Simulation:
                 # BDF interpolation of the differential unknowns, then the algebraic ones
                 # (v~, v_b) projected back onto the constraints at that time
                 ts.interpolate(self._next_out, self._Y)
-                if self.model.solve_algebraic(self._next_out, self._Y, prefix="output_") < 0:
+                if self.model.solve_algebraic(self._next_out, self._Y, prefix="output_", lag=5) < 0:
                     self.failure = f"projection of the output state at t = {self._next_out:g} min failed"
                     return
                 self._write(self._next_out, self._Y)
