@@ -168,7 +168,8 @@ class Fragment1D(StencilDAE):
         """name -> (shape per record, unit) of the derived output (petsccell.output)."""
         N = self.N
         return {"force/F": ((N + 1,), "Pa/um"), "force/F_c": ((N,), "Pa um"),
-                "diagnostics/force_balance": ((), "Pa"), "diagnostics/actin_mass": ((), "um"),
+                "diagnostics/force_balance": ((), "Pa"), "diagnostics/force_balance_rel": ((), "1"),
+                "diagnostics/actin_mass": ((), "um"),
                 "diagnostics/actin_assembly": ((), "um/min")}
 
     def membrane_force(self, g):
@@ -179,7 +180,9 @@ class Fragment1D(StencilDAE):
         """Derived output from the full arrays (rank 0): traction F = Phi0 c_sa theta v_c on
         the faces (with the face friction of the residual), F_c = Phi0 theta v_c on the cells,
         the residual of the integral force balance int (F_v + F_u) (trapezoidal rule, as in
-        the v_b row), the F-actin mass int theta and its net assembly int R(theta)."""
+        the v_b row; it is a row of the system, so it vanishes to the Newton tolerance) and
+        relative to int |F_v| + |int F_u|, the F-actin mass int theta and its net assembly
+        int R(theta)."""
         P = self.P
         th, csa, v = f["theta"][:-1], f["c_sa"][:-1], f["v"]
         vb = g["v_b"]
@@ -189,8 +192,11 @@ class Fragment1D(StencilDAE):
         vc = P.kappa * 0.5 * (v[1:] + v[:-1]) + vb
         w = np.full(self.N + 1, P.h)
         w[0] = w[-1] = 0.5 * P.h
+        fb = np.sum(w * F) + self.membrane_force(g)
+        scale = np.sum(w * np.abs(F)) + abs(self.membrane_force(g))
         return {"force/F": F, "force/F_c": P.Phi0 * th * vc,
-                "diagnostics/force_balance": np.sum(w * F) + self.membrane_force(g),
+                "diagnostics/force_balance": fb,
+                "diagnostics/force_balance_rel": fb / scale if scale > 0 else 0.0,
                 "diagnostics/actin_mass": np.sum(P.h * th),
                 "diagnostics/actin_assembly": np.sum(P.h * laws.assembly(th, P)[0])}
 

@@ -106,3 +106,19 @@ def test_tip_switches_between_active_and_stalled():
     for V, G in ((VL, GL), (VR, GR)):
         assert np.all(V >= 0) and np.all(G >= -1e-8 * 25)
         assert np.all(np.abs(V * G) <= 1e-8)
+
+
+@pytest.mark.mpi
+def test_full_two_ranks_equal_one(tmp_path):
+    import h5py
+    from helpers import run_cli
+    args = ["-cell_model", "full", "-cell_N", "60", "-cell_t_final", "20", "-cell_output_dt", "2",
+            "-cell_perturb_amp", "0.2", "-cell_pulse_rate", "50", "-cell_pulse_start", "1", "-cell_progress", "0"]
+    r1 = run_cli(args + ["-cell_output", str(tmp_path / "one.h5")])
+    r2 = run_cli(args + ["-cell_output", str(tmp_path / "two.h5")], n=2)
+    assert r1.returncode == 0 and r2.returncode == 0, r2.stderr
+    with h5py.File(tmp_path / "one.h5") as a, h5py.File(tmp_path / "two.h5") as b:
+        for k in ("v_b", "tips/V_left", "tips/V_right", "fields/p", "fields/m_b"):
+            x, y = a[k][:], b[k][:]
+            assert x.shape == y.shape and np.max(np.abs(x)) > 0
+            assert np.max(np.abs(x - y)) <= 1e-10 * np.max(np.abs(x)), k
