@@ -62,11 +62,11 @@ export PATH="$VENV/bin:$PATH"   # patchelf, cython from the venv
 export MPICC=mpicc
 export PETSC_CONFIGURE_OPTIONS="--with-fc=0 --with-cxx=0 --with-debugging=0 --with-hdf5=1 --with-hdf5-include=$HDF5_INC --with-hdf5-lib=$HDF5_LIB"
 if ! "$VENV/bin/python" -c "import petsc, sys; sys.exit(petsc.__version__ != '$PETSC_V')" 2>/dev/null; then
-  log "installing petsc==$PETSC_V (compiled once per machine, ~4 min on 2 cores; cached by pip afterwards)"
+  log "installing petsc==$PETSC_V (from pip's wheel cache when built before on this machine, else compiled: ~4 min on 2 cores)"
   "${PIP[@]}" install --no-build-isolation "petsc==$PETSC_V"
 fi
 if ! "$VENV/bin/python" -c "import petsc4py, sys; sys.exit(petsc4py.__version__ != '$PETSC4PY_V')" 2>/dev/null; then
-  log "installing petsc4py==$PETSC4PY_V (compiled once per machine, ~5 min; cached by pip afterwards)"
+  log "installing petsc4py==$PETSC4PY_V (from the wheel cache, else compiled: ~3-5 min)"
   "${PIP[@]}" install --no-build-isolation "petsc4py==$PETSC4PY_V"
 fi
 "${PIP[@]}" install $PINS_RUN

@@ -463,7 +463,7 @@ class StencilDAE:
             m = np.concatenate([m, np.zeros(self.ng, dtype=bool)])
         return m
 
-    def solve_algebraic(self, t, X, fix="differential", prefix="init_", rtol=1e-12, atol=1e-12, lag=1):
+    def solve_algebraic(self, t, X, fix="differential", prefix="init_", rtol=1e-12, atol=None, lag=1):
         """Solve F(t, X, 0) = 0 with Newton (LU), in place.
 
         fix = "differential": only the algebraic rows are solved, the differential unknowns
@@ -474,6 +474,8 @@ class StencilDAE:
         (fix, prefix); with lag > 1 its Jacobian and factorization are reused for ``lag``
         Newton iterations across solves (cheap repeated projections).  Returns the SNES
         converged reason."""
+        if atol is None:          # round-off level of the 2-norm of the scaled rows
+            atol = 1e-12 * np.sqrt(self.ntot)
         key = (fix, prefix)
         if not hasattr(self, "_alg"):
             self._alg = {}
@@ -484,7 +486,12 @@ class StencilDAE:
         X.copy(ctx["X0"])
         snes.solve(None, X)
         self.last_algebraic_its = snes.getIterationNumber()
-        return snes.getConvergedReason()
+        reason = snes.getConvergedReason()
+        if reason < 0 and lag > 1:
+            # a stale (lagged) Jacobian can stall the line search: retry with a fresh one
+            ctx["X0"].copy(X)
+            return self.solve_algebraic(t, X, fix, prefix + "fresh_", rtol, atol, lag=1)
+        return reason
 
     def _make_algebraic_snes(self, fix, prefix, rtol, atol, lag=1):
         J = self.matrix()

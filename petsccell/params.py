@@ -181,7 +181,8 @@ PARAMS = [
           group="numerics", choices=("analytic", "fd")),
     Param("t_final", 200.0, "min", "final time (same as -ts_max_time; the latter wins)", group="run"),
     Param("perturb_amp", 0.05, "1", "signed relative amplitude of the odd initial theta perturbation "
-          "(>0: more actin towards the front x = L)", bounds="any", group="run"),
+          "(>0: more actin towards x = L; the high-actin side usually becomes the rear)",
+          bounds="any", group="run"),
     Param("perturb_sym", 0.0, "1", "relative amplitude of the even (central bump) initial theta "
           "perturbation, the paper's unpolarized initial condition", bounds="any", group="run"),
     Param("perturb_time", 0.0, "min", "apply the theta perturbations at this time instead of t = 0 "

@@ -252,7 +252,10 @@ class Simulation:
         if self.failure is not None:      # stops at the next post-step
             return
         now = time.perf_counter()
-        if P.progress > 0 and now - self._t_last >= P.progress:
+        due = P.progress > 0 and now - self._t_last >= P.progress
+        if self.comm.getSize() > 1:       # the decision must be collective (_globals broadcasts)
+            due = self.comm.tompi4py().bcast(due, root=0)
+        if due:
             self._t_last = now
             vb = self.model._globals(X)["v_b"]
             self.log(f"  t = {t:10.4f} / {P.t_final:g} min  ({100 * t / P.t_final:5.1f}%)  "

@@ -27,6 +27,11 @@ import subprocess
 import sys
 import time
 
+# one BLAS thread per worker process: two workers on two cores (set before numpy is imported;
+# the spawned workers inherit it)
+for _v in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
+    os.environ.setdefault(_v, "1")
+
 import numpy as np
 
 HERE = os.path.dirname(os.path.abspath(__file__))
@@ -41,6 +46,7 @@ ARP = (1.0, 2.0, 4.0, 7.0, 10.0, 15.0, 20.0)
 GRID = (50, 100, 200, 400, 800)
 STAB_N = (25, 50, 100, 200, 400)
 WORKERS = 2
+FINITE_AMP = 0.5
 CMD = ".venv/bin/python runs/simplified_study.py"
 
 READING_OPT = {"R_scale": "R_scale", "kappa": "kappa_reading", "psi_form": "psi_form",
@@ -55,7 +61,8 @@ def cli_command(values, readings):
     parts = [".venv/bin/petsccell -cell_model simplified"]
     parts += [f"-cell_{k} {_fmt(x)}" for k, x in v.items()]
     parts += [f"-cell_{READING_OPT[k]} {x}" for k, x in readings.items()]
-    parts.append("-cell_output /tmp/case.h5")
+    parts.append("-cell_output /tmp/case.h5 -cell_progress 0")
+    parts += [f"-{k} {x}" for k, x in WORKAROUND_OPTS.items()]
     return " ".join(parts)
 
 
@@ -66,13 +73,13 @@ def _fmt(x):
 def make_cases():
     cases = []
 
-    def add(cid, group, values=None, readings=None, profiles=False, eig=False, label=""):
+    def add(cid, group, values=None, readings=None, profiles=False, eig=False, label="", restart=False):
         cases.append({"id": cid, "group": group, "values": dict(values or {}),
                       "readings": dict(readings or {}), "profiles": profiles, "eig": eig,
-                      "label": label or cid})
+                      "label": label or cid, "restart_check": restart})
 
     # (a) default (also the Adh0 = 3 / Arp0 = 10 point of the sweeps and N = 200 of the grid)
-    add("default", "a", {}, {}, profiles=True, eig=True, label="default reading")
+    add("default", "a", {}, {}, profiles=True, eig=True, label="default reading", restart=True)
     # (b) readings
     add("printed", "b", {}, PRINTED, label="as printed")
     add("printed_R_amax2", "b", {}, dict(PRINTED, R_scale="amax2"), profiles=True,
@@ -86,18 +93,25 @@ def make_cases():
         for a in ADH:
             if N == 200 and a == 3.0:
                 continue
-            add(f"adh{a:g}_N{N}", "c_adh", {"Adh0": a, "N": N}, profiles=True, eig=(N == 200))
+            add(f"adh{a:g}_N{N}", "c_adh", {"Adh0": a, "N": N}, profiles=True, eig=True)
         for a in ARP:
             if a == 10.0 and N == 200:
                 continue
             if a == 10.0 and N == 400:     # shared with the Adh0 sweep's Adh0 = 3 point
                 continue
-            add(f"arp{a:g}_N{N}", "c_arp", {"Arp0": a, "N": N}, profiles=True, eig=(N == 200))
+            add(f"arp{a:g}_N{N}", "c_arp", {"Arp0": a, "N": N}, profiles=True, eig=True,
+                restart=(N == 200 and a == 7.0))
     # (d) grid (N = 200 is 'default', N = 400 is adh3_N400)
     for N in GRID:
         if N in (200, 400):
             continue
         add(f"grid_N{N}", "d", {"N": N}, profiles=True, eig=(N <= 100))
+    # finite perturbation of the cases that stayed homogeneous: perturb_amp = 0.5
+    for cid, vals, rd in (("arp1", {"Arp0": 1.0}, {}), ("arp15", {"Arp0": 15.0}, {}), ("arp20", {"Arp0": 20.0}, {}),
+                          ("adh20", {"Adh0": 20.0}, {}), ("grid_N50", {"N": 50}, {}),
+                          ("printed_R_amax2", {}, dict(PRINTED, R_scale="amax2")),
+                          ("psi_exp", {}, {"psi_form": "exp"}), ("psi_scale_table", {}, {"psi_scale": "table"})):
+        add(f"big_{cid}", "f", dict(vals, perturb_amp=FINITE_AMP), rd, profiles=True, label=f"{cid}, perturb_amp {FINITE_AMP:g}")
     return cases
 
 
@@ -112,17 +126,27 @@ def case_lookup(results):
 
 
 # ------------------------------------------------------------------------------ workers ----
+# Newton for the output projections without the lagged Jacobian that petsccell uses by default
+# since git ac43d12 (with it the projection's line search fails, e.g. at t = 40 min for
+# Adh0 = 0.01, N = 400, and the run stops; see docs/results-simplified.md)
+WORKAROUND_OPTS = {"output_snes_lag_jacobian": "1", "output_snes_lag_preconditioner": "1"}
+
+
 def _init_petsc():
     import petsc4py
     petsc4py.init(["simplified_study"])
     from petsc4py import PETSc
+    opts = PETSc.Options()
+    for k, v in WORKAROUND_OPTS.items():
+        if not opts.hasName(k):
+            opts.setValue(k, v)
     return PETSc
 
 
 def run_case(case):
     """Run one case to the steady criterion; returns a picklable dict."""
     PETSc = _init_petsc()
-    from petsccell import params, laws
+    from petsccell import params
     from petsccell.run import Simulation
     from petsccell import stability
     out = {"id": case["id"], "group": case["group"], "label": case["label"], "values": case["values"],
@@ -130,10 +154,17 @@ def run_case(case):
            "command": cli_command(case["values"], case["readings"])}
     vals = dict(RUN, **case["values"])
     t0 = time.perf_counter()
+    from petsccell.run import SimulationError
     try:
         P = params.build(vals, case["readings"])
         sim = Simulation(P, comm=PETSc.COMM_SELF, log=lambda *a, **k: None)
         st = sim.run()
+    except SimulationError as e:      # the run stopped early: keep what it produced
+        out["error"] = "run failed: " + str(e).splitlines()[0]
+        if not hasattr(sim, "X") or not sim.records:
+            out["wall_time"] = time.perf_counter() - t0
+            return out
+        st = sim.stats_
     except (ValueError, RuntimeError) as e:
         out["error"] = str(e).splitlines()[0]
         out["wall_time"] = time.perf_counter() - t0
@@ -156,7 +187,9 @@ def run_case(case):
     f, g = m.gather(sim.X)
     th = f["theta"][:-1]
     out["theta_min"], out["theta_max"] = float(th.min()), float(th.max())
-    out["n_peaks"] = count_peaks(th)
+    out["n_peaks"], out["peak_width_cells"] = peaks(th)
+    out["screening_length"] = float(np.sqrt(P.mu * e["theta"] / (P.kappa * P.Phi0 * e["c_sa"] * e["theta"])))
+    out["h"] = P.h
     out["symmetric"] = bool(np.max(np.abs(th - th[::-1])) <= 1e-6 * th.max())
     Xd, F = sim.X.duplicate(), sim.X.duplicate()
     Xd.set(0.0)
@@ -165,31 +198,98 @@ def run_case(case):
     Y = sim.X.copy()
     reason = m.solve_algebraic(0.0, Y, fix=None, prefix="steady_")
     out["newton_steady_reason"] = int(reason)
-    out["newton_steady_v_b"] = m._globals(Y)["v_b"] if reason > 0 else float("nan")
+    out["newton_steady_v_b"] = m._globals(Y)["v_b"]
+    m.eval_residual(0.0, Y, Xd, F)
+    out["newton_steady_residual"] = F.norm(PETSc.NormType.INFINITY)
     if case["profiles"]:
         d = m.diagnostics(f, g)
         out["profiles"] = {"x": m.x_cells(), "xf": m.x_faces(), "F": d["force/F"],
                            **{k: (a if k == "v" else a[:-1]) for k, a in f.items()}}
-    if case["eig"]:
-        lam = stability.leading_eigenvalues(m, sim.X, k=6)
+    if case["eig"] and sim.steady:
+        if case.get("restart_check"):
+            lam, V, d = stability.leading_eigenvalues(m, sim.X, k=1, vectors=True)
+            lam = stability.leading_eigenvalues(m, sim.X, k=6)
+        else:
+            lam = stability.leading_eigenvalues(m, sim.X, k=6)
         out["eig_final"] = lam
+        if case.get("restart_check"):
+            out["restart"] = restart_check(PETSc, m, sim.X, V[:, 0], d, vals, case)
     # late-time behaviour: oscillation / drift indicators of v_b(t)
     out.update(vb_behaviour(t, vb))
     return out
 
 
-def count_peaks(th, rel=0.01):
-    """Number of local maxima of theta that rise above min + rel (max - min)."""
+RESTART_T = 600.0
+RESTART_DT_MAX = ("0.25", "20")
+
+
+def restart_check(PETSc, m, X0, vec, d, vals, case):
+    """Is the 'steady' end state really stable?  Seed the leading eigenvector (relative
+    amplitude 1e-3 of the field scales) and integrate RESTART_T min with the time step
+    capped by -ts_adapt_dt_max; fit the growth rate of the v_b oscillation amplitude."""
+    from petsccell import params
+    from petsccell.run import Simulation
+    sc = m.scale_vector(m.createGlobalVec()).getArray(readonly=True)
+    v = np.real(vec)
+    v = v / np.max(np.abs(v / sc[d]))
+    out = {}
+    for dtmax in RESTART_DT_MAX:
+        X = X0.copy()
+        X.getArray()[d] += 1e-3 * v
+        m.solve_algebraic(0.0, X)
+        opts = PETSc.Options()
+        opts.setValue("ts_adapt_dt_max", dtmax)
+        try:
+            P2 = params.build(dict(vals, t_final=RESTART_T, steady_tol=0.0, output_dt=0.5), case["readings"])
+            s2 = Simulation(P2, comm=PETSc.COMM_SELF, log=lambda *a, **k: None)
+            st = s2.run(X)
+        finally:
+            opts.delValue("ts_adapt_dt_max")
+        t = np.array([r[0] for r in s2.records])
+        vb = np.array([r[1] for r in s2.records])
+        win = np.arange(0.0, RESTART_T, 100.0)
+        amp = np.array([np.ptp(vb[(t >= a) & (t <= a + 100.0)]) for a in win])
+        good = amp > 0
+        rate = float(np.polyfit(win[good] + 50.0, np.log(amp[good]), 1)[0]) if good.sum() >= 2 else float("nan")
+        out[dtmax] = {"amp": amp, "rate": rate, "steps": st["steps"], "t": t, "vb": vb}
+    return out
+
+
+def peaks(th, rel=0.1):
+    """Local maxima of theta whose prominence exceeds rel (max - min) of the profile, and
+    their full widths at half prominence (in cells).  A flat profile has no peaks."""
     lo, hi = th.min(), th.max()
-    if hi - lo <= 1e-9 * hi:
-        return 0
-    thr = lo + rel * (hi - lo)
-    pk = 0
-    ext = np.concatenate([[-np.inf], th, [-np.inf]])
-    for i in range(1, len(ext) - 1):
-        if ext[i] > ext[i - 1] and ext[i] >= ext[i + 1] and ext[i] > thr:
-            pk += 1
-    return pk
+    if hi - lo <= 1e-6 * hi:
+        return 0, float("nan")
+    n, out = len(th), []
+    for i in range(n):
+        left = th[i - 1] if i > 0 else -np.inf
+        right = th[i + 1] if i < n - 1 else -np.inf
+        if not (th[i] > left and th[i] >= right):
+            continue
+        # prominence: lowest point between this peak and the nearest higher point on each side
+        l = i
+        while l > 0 and th[l - 1] <= th[i]:
+            l -= 1
+        r = i
+        while r < n - 1 and th[r + 1] <= th[i]:
+            r += 1
+        bl = th[l:i].min() if i > 0 else -np.inf      # no left side at the left edge
+        br = th[i + 1:r + 1].min() if i < n - 1 else -np.inf
+        base = max(bl, br)
+        prom = th[i] - base
+        if prom <= rel * (hi - lo):
+            continue
+        half = base + 0.5 * prom
+        a = i
+        while a > 0 and th[a - 1] > half:
+            a -= 1
+        b = i
+        while b < n - 1 and th[b + 1] > half:
+            b += 1
+        out.append((b - a + 1) if 0 < i < n - 1 else None)
+    widths = [w for w in out if w is not None]
+    return len(out), (float(np.median(widths)) if widths else float("nan"))
 
 
 def vb_behaviour(t, vb):
@@ -221,9 +321,12 @@ def stab_case(N):
     m = SimplifiedFragment(P, PETSc.COMM_SELF)
     X = stability.homogeneous_state(m)
     t0 = time.perf_counter()
-    lam_all, Vall, d = stability.leading_eigenvalues(m, X, k=10**9, vectors=True)
+    M, d, _ = stability.reduced_operator(m, X)
+    lam_all = np.linalg.eigvals(M)
+    lam_all = lam_all[np.argsort(-lam_all.real)]
+    v0 = stability.eigenvector(M, lam_all[0])
     wall = time.perf_counter() - t0
-    lam, V = lam_all[:8], Vall[:, :8]
+    lam = lam_all[:8]
     e = m.eq
     K = 2.0 / P.h
     lam_grid, lam_inf = stability.dispersion_simplified(P, e["theta"], e["c_sa"], K)
@@ -231,20 +334,16 @@ def stab_case(N):
     n = np.arange(2, N + 1, 2)
     Kn = 2.0 * np.sin(n * np.pi / P.L * P.h / 2) / P.h
     lam_n, _ = stability.dispersion_simplified(P, e["theta"], e["c_sa"], Kn)
-    # which field carries the leading eigenvector
+    # which field carries the leading eigenvector (in units of the field scales)
     fields = [f.name for f in m.fields]
     fid = d % m.dof
-    v0 = np.abs(V[:, 0])
+    sc = m.scale_vector(m.createGlobalVec()).getArray(readonly=True)[d]
+    v0 = np.abs(v0 / sc)
     share = {fields[i]: float(np.sum(v0[fid == i] ** 2) / np.sum(v0**2)) for i in range(m.dof)
              if np.any(fid == i)}
     lead_field = max(share, key=share.get)
-    # theta component of the leading eigenvector: sign changes (wavenumber indicator)
-    th_vec = np.real(V[fid == m.fidx["theta"], 0])
-    zc = int(np.sum(np.sign(th_vec[1:]) != np.sign(th_vec[:-1])))
-    # leading eigenvalue of the theta branch: eigenvectors dominated by theta
-    thshare = np.sum(np.abs(Vall[fid == m.fidx["theta"], :]) ** 2, axis=0) / np.sum(np.abs(Vall) ** 2, axis=0)
-    th_branch = lam_all[thshare > 0.5]
-    lam_theta = complex(th_branch[0]) if len(th_branch) else complex("nan")
+    # the eigenvalue nearest to the dispersion relation at the grid cut-off (theta branch)
+    lam_theta = complex(lam_all[np.argmin(np.abs(lam_all - lam_grid))])
     Phi = P.Phi0 * e["c_sa"] * e["theta"]
     from petsccell import laws
     dS = laws.stress_simplified(np.array(e["theta"]), P)[1]
@@ -253,7 +352,7 @@ def stab_case(N):
     den = e["theta"] * (dS + dR * P.mu)
     kc = float(np.sqrt(-dR * P.kappa * Phi / den)) if den > 0 else float("nan")
     return {"N": N, "h": P.h, "lam": lam, "lead_field": lead_field, "lead_share": share[lead_field],
-            "lead_zero_crossings": zc, "lam_theta": lam_theta, "lam_grid": float(lam_grid),
+            "lam_theta": lam_theta, "lam_grid": float(lam_grid),
             "lam_inf": lam_inf, "lam_even_max": float(lam_n.max()), "wall": wall,
             "theta_star": e["theta"], "c_sa_star": e["c_sa"], "Phi": Phi, "dS": float(dS),
             "dR": float(dR), "k_c": kc, "n_dof": m.ntot, "n_diff": len(d)}
@@ -278,13 +377,15 @@ def g(x, fmt="{:+.4e}"):
 
 
 def steady_str(r):
-    if r.get("error"):
+    if r.get("error") and "steps" not in r:
         return "–"
+    if r.get("error"):
+        return f"no: {r['error']} (t = {r['final_t']:.0f})"
     return f"yes, t = {r['final_t']:.0f}" if r["steady"] else f"no (t_final {r['final_t']:.0f})"
 
 
 def case_row(r, first):
-    if r.get("error"):
+    if r.get("error") and "steps" not in r:
         return [first, f"error: {r['error']}", "–", "–", "–", "–", "–"]
     return [first, g(r["final_v_b"]), g(r["max_abs_v_b"], "{:.3e}"), steady_str(r), r["steps"],
             r["newton_its"], f"{r['wall_time']:.1f}"]
@@ -301,9 +402,20 @@ def write_csv(path, header, rows):
         w.writerows(rows)
 
 
+def code_state():
+    """git HEAD of the repository and the petsccell files modified in the working tree."""
+    head = subprocess.run(["git", "rev-parse", "--short", "HEAD"], capture_output=True, text=True,
+                          cwd=ROOT).stdout.strip()
+    dirty = subprocess.run(["git", "status", "--short", "--", "petsccell"], capture_output=True, text=True,
+                           cwd=ROOT).stdout.split("\n")
+    dirty = [l[3:] for l in dirty if l.strip()]
+    return f"petsccell at git {head}" + (f" + uncommitted changes in {', '.join(dirty)}" if dirty else "")
+
+
 def machine():
     un = subprocess.run(["uname", "-a"], capture_output=True, text=True).stdout.strip()
-    npr = subprocess.run(["nproc"], capture_output=True, text=True).stdout.strip()
+    env = {k: v for k, v in os.environ.items() if k != "OMP_NUM_THREADS"}   # nproc honours it
+    npr = subprocess.run(["nproc"], capture_output=True, text=True, env=env).stdout.strip()
     return un, npr
 
 
@@ -392,6 +504,23 @@ def plots(res, stab):
     fig.savefig(os.path.join(OUT, "arp_long_runs_vbt.png"), dpi=110)
     plt.close(fig)
 
+    # restart checks: v_b(t) - v_b(end state) after seeding the leading eigenvector
+    rs = sorted([x for x in res if "restart" in x], key=lambda x: x["id"])
+    if rs:
+        fig, ax = plt.subplots(1, len(rs), figsize=(6 * len(rs), 3.8), squeeze=False)
+        for a, rr in zip(ax[0], rs):
+            for dtm, q in rr["restart"].items():
+                a.semilogy(q["t"], np.abs(q["vb"] - rr["final_v_b"]) + 1e-16, lw=0.7,
+                           label=f"dt_max = {dtm} min ({q['steps']} steps), fitted rate {q['rate']:+.2e}/min")
+            lam = rr["eig_final"][0]
+            a.set_title(f"{rr['id']}: leading eigenvalue {lam.real:+.2e} {lam.imag:+.3f}i /min", fontsize=9)
+            a.set_xlabel("t after restart [min]")
+            a.set_ylabel("|v_b - v_b(end state)| [um/min]")
+            a.legend(fontsize=7)
+        fig.tight_layout()
+        fig.savefig(os.path.join(OUT, "restart_check.png"), dpi=110)
+        plt.close(fig)
+
     # (d) grid study
     fig, ax = plt.subplots(1, 2, figsize=(12, 4))
     for N in GRID:
@@ -419,7 +548,12 @@ def plots(res, stab):
     ax[0].semilogx(k, lam_c, "k-", label="continuum  θS′k²/(μθk²+κΦ)+R′")
     ax[0].axhline(s0["lam_inf"], color="k", ls=":", lw=0.8, label=f"k→∞: S′/μ+R′ = {s0['lam_inf']:.4f}/min")
     for s in stab:
-        ax[0].plot([np.pi / s["h"]], [s["lam_theta"].real], "o", label=f"N = {s['N']}: θ-branch leading λ")
+        kk = np.linspace(np.pi / 10.0, np.pi / s["h"], 400)
+        KK = 2.0 * np.sin(kk * s["h"] / 2) / s["h"]
+        lam_d = th * dS * KK**2 / (mu * th * KK**2 + kap * Phi) + dR
+        ln, = ax[0].plot(kk, lam_d, "--", lw=0.9)
+        ax[0].plot([np.pi / s["h"]], [s["lam_theta"].real], "o", color=ln.get_color(),
+                   label=f"N = {s['N']}: discrete (dashed) and its eigenvalue at k = π/h")
     ax[0].axhline(0, color="0.6", lw=0.8)
     ax[0].set_xlabel("wavenumber k [1/um] (grid cut-off k = π/h)")
     ax[0].set_ylabel("growth rate [1/min]")
@@ -427,11 +561,14 @@ def plots(res, stab):
     ax[0].legend(fontsize=7)
     Ns = [s["N"] for s in stab]
     ax[1].plot(Ns, [s["lam"][0].real for s in stab], "o-", label="leading eigenvalue (all modes)")
-    ax[1].plot(Ns, [s["lam_theta"].real for s in stab], "s--", label="leading θ-branch eigenvalue")
+    ax[1].plot(Ns, [s["lam_theta"].real for s in stab], "s--", label="eigenvalue nearest to the K = 2/h formula (θ branch)")
     ax[1].plot(Ns, [s["lam_grid"] for s in stab], "x:", label="dispersion at K = 2/h")
     ax[1].axhline(s0["lam_inf"], color="k", ls=":", lw=0.8, label="continuum k→∞")
     ax[1].axhline(0, color="0.6", lw=0.8)
     ax[1].set_xscale("log")
+    ax[1].set_xticks(Ns)
+    ax[1].set_xticklabels([str(n) for n in Ns])
+    ax[1].minorticks_off()
     ax[1].set_xlabel("N")
     ax[1].set_ylabel("growth rate [1/min]")
     ax[1].legend(fontsize=7)
@@ -498,7 +635,10 @@ def main():
     today = datetime.datetime.now().astimezone().strftime("%Y-%m-%d %H:%M %Z")
     print("# petsccell simplified-model study\n")
     print(f"Command: `{CMD}`  (all tables below; total wall time {wall_total:.0f} s with {WORKERS} workers)\n")
-    print(f"Machine: `{un}`, nproc = {npr}; date {today}; Python {platform.python_version()}\n")
+    print(f"Machine: `{un}`, nproc = {npr}; date {today}; Python {platform.python_version()}; "
+          f"code: {code_state()}\n")
+    print("PETSc options set in every worker (exact Newton for the output projections): "
+          + " ".join(f"-{k} {v}" for k, v in WORKAROUND_OPTS.items()) + "\n")
     print("Every case: -cell_steady_tol 1e-8 -cell_t_final 20000 -cell_output_dt 10 (default "
           "perturb_amp = +0.05: more actin at y = L).  The equivalent single-run CLI command of "
           "every case is in runs/simplified_study/cases.csv (column 'command').\n")
@@ -539,10 +679,14 @@ def main():
           "-cell_psi_form exp, -cell_psi_scale table to the default command.\n")
 
     # ---- (c)
-    print("## (c) v_b vs Adh0 (Arp0 = 10) and vs Arp0 (Adh0 = 3)\n")
+    print("## (c) v_b vs Adh0 (Arp0 = 10) and vs Arp0 (Adh0 = 3), N = 200 and N = 400\n")
     print(f"Reproduce one point: `{R['adh1_N200']['command']}` (change -cell_Adh0 / -cell_Arp0 / -cell_N).\n")
-    hdr = ["Adh0", "v_b N=200", "v_b N=400", "rel. diff", "steady (N=200)", "steps 200/400",
-           "peaks 200/400", "λ(K=2/h) N=200 / 400 [1/min]", "λ∞ [1/min]"]
+    print("Columns: final v_b at N = 200 and 400 and their relative difference; steady criterion reached "
+          "(N = 200/400); steps; number of theta peaks of prominence > 10 % of the range (boundary accumulations "
+          "included) with the median width at half prominence of the interior ones, in cells (N = 200/400); friction screening length "
+          "ℓ = sqrt(μ/(κ Φ0 c_sa*)) in cells of N = 200; growth rate of the homogeneous state at the grid cut-off "
+          "k = π/h (N = 200/400) and its continuum k → ∞ limit; real part of the leading eigenvalue of the final "
+          "state (N = 200/400; '–' = not steady).\n")
     sweep_rows = []
     for name, vals, key in (("Adh0", ADH, "adh"), ("Arp0", ARP, "arp")):
         rows = []
@@ -550,33 +694,66 @@ def main():
             r2, r4 = R[f"{key}{a:g}_N200"], R[f"{key}{a:g}_N400"]
             v2, v4 = r2["final_v_b"], r4["final_v_b"]
             rel = abs(v4 - v2) / abs(v4) if abs(v4) > 1e-9 else float("nan")
-            rows.append([f"{a:g}", g(v2), g(v4), g(rel, "{:.1e}"), steady_str(r2), f"{r2['steps']}/{r4['steps']}",
-                         f"{r2['n_peaks']}/{r4['n_peaks']}", f"{r2['lam_grid']:+.4f} / {r4['lam_grid']:+.4f}",
-                         f"{r2['lam_inf']:+.4f}"])
+            ev = lambda r_: f"{r_['eig_final'][0].real:+.1e}" if "eig_final" in r_ else "–"
+            yn = lambda r_: "yes" if r_["steady"] else "**no**"
+            rows.append([f"{a:g}", g(v2), g(v4), g(rel, "{:.1e}"), f"{yn(r2)}/{yn(r4)}",
+                         f"{r2['steps']}/{r4['steps']}",
+                         f"{r2['n_peaks']} ({g(r2['peak_width_cells'], '{:.1f}')}) / {r4['n_peaks']} ({g(r4['peak_width_cells'], '{:.1f}')})",
+                         f"{r2['screening_length'] / r2['h']:.2f}",
+                         f"{r2['lam_grid']:+.4f} / {r4['lam_grid']:+.4f}", f"{r2['lam_inf']:+.4f}",
+                         f"{ev(r2)} / {ev(r4)}"])
             for N, rr in ((200, r2), (400, r4)):
                 sweep_rows.append([name, a, N, rr["final_v_b"], rr["max_abs_v_b"], rr["steady"], rr["final_t"],
                                    rr["steps"], rr["newton_its"], rr["wall_time"], rr["n_peaks"],
-                                   rr["theta_star"], rr["lam_grid"], rr["lam_inf"], rr["n_extrema"],
-                                   rr["t_settle"], rr["newton_steady_v_b"], rr["steady_residual"]])
-        h = list(hdr)
-        h[0] = name
-        print(md_table(h, rows) + "\n")
+                                   rr["peak_width_cells"], rr["theta_star"], rr["screening_length"],
+                                   rr["lam_grid"], rr["lam_inf"], rr["n_extrema"], rr["t_settle"],
+                                   rr["newton_steady_v_b"], rr["steady_residual"],
+                                   rr["eig_final"][0].real if "eig_final" in rr else ""])
+        print(md_table([name, "v_b N=200", "v_b N=400", "rel. diff", "steady", "steps", "θ peaks (width, cells)",
+                        "ℓ/h (N=200)", "λ(k=π/h) homog.", "λ∞ homog.", "leading eig. final state"], rows) + "\n")
     write_csv(os.path.join(OUT, "sweeps.csv"),
               ["parameter", "value", "N", "final_v_b", "max_abs_v_b", "steady", "t_end", "steps", "newton_its",
-               "wall_s", "n_theta_peaks", "theta_star", "lam_grid", "lam_inf", "n_extrema_vb_t", "t_settle_1pct",
-               "v_b_direct_steady_newton", "steady_residual_inf"], sweep_rows)
-    print("Long runs (many steps): v_b(t) behaviour, final state check\n")
+               "wall_s", "n_theta_peaks", "peak_width_cells", "theta_star", "screening_length_um", "lam_grid",
+               "lam_inf", "n_extrema_vb_t", "t_settle_1pct", "v_b_direct_steady_newton", "steady_residual_inf",
+               "leading_eig_final"], sweep_rows)
+
+    print("### Long runs: v_b(t) behaviour and a check of the end state\n")
+    print("extrema = number of local extrema of the recorded v_b(t) (changes > 1e-4 max|v_b|); t_settle = time "
+          "after which v_b stays within 1 % of its final value; 'direct Newton' = v_b after a Newton solve of "
+          "F(U, 0) = 0 started from the end state (all rows; LU), with the residual max|F(U,0)| before/after.\n")
     rows = []
-    for key, a in (("arp", 2.0), ("arp", 4.0), ("arp", 7.0), ("adh", 0.01), ("adh", 0.2)):
+    for key, a in (("arp", 2.0), ("arp", 4.0), ("arp", 7.0), ("adh", 0.01), ("adh", 0.2), ("adh", 20.0)):
         for N in (200, 400):
             rr = R[f"{key}{a:g}_N{N}"]
             rows.append([f"{'Arp0' if key == 'arp' else 'Adh0'} = {a:g}", N, rr["steps"], rr["n_extrema"],
                          f"{rr['t_settle']:.0f}", steady_str(rr), g(rr["final_v_b"]),
-                         g(rr["newton_steady_v_b"]), f"{rr['steady_residual']:.1e}", rr["n_peaks"],
-                         "–" if "eig_final" not in rr else f"{rr['eig_final'][0].real:+.2e}"])
-    print(md_table(["case", "N", "steps", "extrema of v_b(t)", "t_settle (1 %) [min]", "steady criterion",
-                    "final v_b", "v_b of direct steady Newton", "max abs F(U,0)", "theta peaks",
-                    "leading eig. of final state"], rows) + "\n")
+                         g(rr["newton_steady_v_b"]),
+                         f"{rr['steady_residual']:.1e} / {rr['newton_steady_residual']:.1e}",
+                         "–" if "eig_final" not in rr else f"{rr['eig_final'][0].real:+.2e}{rr['eig_final'][0].imag:+.2f}i"])
+    print(md_table(["case", "N", "steps", "extrema of v_b(t)", "t_settle [min]", "steady criterion",
+                    "final v_b", "v_b direct Newton", "max abs F(U,0) before/after", "leading eig. of final state"],
+                   rows) + "\n")
+
+    print("### Restart check of 'steady' end states\n")
+    print(f"The leading eigenvector of the end state is added (amplitude 1e-3 of the field scales), the "
+          f"algebraic unknowns are made consistent and the run continues {RESTART_T:g} min with the time step "
+          f"capped (-ts_adapt_dt_max); the growth rate is the slope of log(peak-to-peak v_b per 100 min).\n")
+    rows = []
+    for rr in sorted([x for x in res if "restart" in x], key=lambda x: x["id"]):
+        lam = rr["eig_final"][0]
+        for dtm, q in rr["restart"].items():
+            rows.append([rr["id"], f"{lam.real:+.3e}{lam.imag:+.3f}i", dtm, q["steps"], f"{q['amp'][0]:.2e}",
+                         f"{q['amp'][-1]:.2e}", f"{q['rate']:+.3e}"])
+    print(md_table(["case", "leading eigenvalue [1/min]", "dt_max [min]", "steps", "v_b amplitude, first 100 min",
+                    "last 100 min", "fitted growth rate [1/min]"], rows) + "\n")
+
+    print(f"### Finite perturbation (perturb_amp = {FINITE_AMP:g}) of the cases that stayed homogeneous\n")
+    rows = []
+    for rr in sorted([x for x in res if x["group"] == "f"], key=lambda x: x["id"]):
+        rows.append(case_row(rr, rr["label"]) + [("yes" if abs(rr["final_v_b"]) > 1e-6 else "no")
+                                                  if not rr.get("error") else "–"])
+    print(md_table(CASE_HDR + ["polarized"], rows) + "\n")
+    print(f"Reproduce: add -cell_perturb_amp {FINITE_AMP:g} to the commands above.\n")
 
     # ---- (d)
     print("## (d) grid study (default reading)\n")
@@ -586,22 +763,20 @@ def main():
         rr = R[f"grid_N{N}"]
         vals.append(rr["final_v_b"])
         rows.append([N, g(rr["final_v_b"], "{:+.6e}"), g(rr["max_abs_v_b"], "{:.3e}"), steady_str(rr),
-                     rr["steps"], rr["newton_its"], f"{rr['wall_time']:.1f}", rr["n_peaks"],
-                     f"{rr['lam_grid']:+.4f}"])
+                     rr["steps"], rr["newton_its"], f"{rr['wall_time']:.1f}",
+                     f"{rr['n_peaks']} ({g(rr['peak_width_cells'], '{:.1f}')})", f"{rr['lam_grid']:+.4f}"])
     print(md_table(["N", "final v_b", "max abs v_b", "steady criterion", "steps", "Newton its", "wall [s]",
-                    "theta peaks", "λ homog. at K=2/h"], rows))
+                    "θ peaks (width, cells)", "λ homog. at k=π/h"], rows))
     diffs = [(GRID[i + 1], vals[i + 1] - vals[i]) for i in range(len(vals) - 1)]
-    print("\nSuccessive differences and observed order p = log2(|d_N/2| / |d_N|):\n")
+    print("\nSuccessive differences and observed order p = log2(|d_{N/2}| / |d_N|):\n")
     drows, prev = [], None
     for N, d in diffs:
         p = np.log2(abs(prev) / abs(d)) if prev is not None and d != 0 else float("nan")
         drows.append([f"v({N}) - v({N // 2})", g(d), g(p, "{:.2f}")])
         prev = d
     print(md_table(["difference", "value [um/min]", "order p"], drows))
-    ps = [r_[2] for r_ in drows]
-    p_last = np.log2(abs(diffs[-2][1]) / abs(diffs[-1][1]))
-    v_ext = vals[-1] + diffs[-1][1] / (2**p_last - 1)
-    print(f"\nRichardson estimate from N = 200, 400, 800 (p = {p_last:.2f}): v_b(N→∞) ≈ {v_ext:+.6e} um/min\n")
+    print(f"\n(The first difference includes the switch from the homogeneous state (N = 50) to the polarized one.) "
+          f"Relative change N = 400 → 800: {abs(diffs[-1][1] / vals[-1]):.1e}.\n")
     write_csv(os.path.join(OUT, "grid.csv"), ["N", "final_v_b", "max_abs_v_b", "steady", "t_end", "steps", "newton_its",
                                              "wall_s", "n_theta_peaks", "lam_grid"],
               [[N, R[f"grid_N{N}"]["final_v_b"], R[f"grid_N{N}"]["max_abs_v_b"], R[f"grid_N{N}"]["steady"],
@@ -610,46 +785,107 @@ def main():
 
     # ---- (e)
     print("## (e) linear stability of the homogeneous state (perturb_amp = 0)\n")
-    print("Reproduce: `" + CMD + "` (petsccell.stability.leading_eigenvalues on the state of "
-          "petsccell.stability.homogeneous_state for -cell_N N -cell_perturb_amp 0).\n")
+    print("Reproduce: `" + CMD + "` (petsccell.stability.leading_eigenvalues on "
+          "petsccell.stability.homogeneous_state of a SimplifiedFragment with -cell_N N -cell_perturb_amp 0).\n")
     s0 = stab[0]
     print(f"theta* = {s0['theta_star']:.6g}, c_sa* = {s0['c_sa_star']:.6g} /um^2, Phi = Phi0 c_sa* theta* = "
           f"{s0['Phi']:.6g} Pa min/um^2, S'(theta*) = {s0['dS']:.6g} Pa, R'(theta*) = {s0['dR']:.6g} /min, "
-          f"mu = {s0['mu']:g}, kappa = {s0['kappa']:g}.\n")
-    print(f"Continuum: lambda(k) = theta S' k^2/(mu theta k^2 + kappa Phi) + R', k→∞ limit S'/mu + R' = "
-          f"{s0['lam_inf']:+.6f} /min; lambda(k) = 0 at k_c = {s0['k_c']:.4g} /um (wavelength 2π/k_c = "
-          f"{2 * np.pi / s0['k_c']:.3g} um; a grid resolves k up to π/h, so the homogeneous state is unstable on "
-          f"the grid iff 2/h > ~k_c, i.e. h < {2 / s0['k_c']:.3g} um, N > {s0['N'] * s0['h'] * s0['k_c'] / 2:.1f}).\n")
+          f"mu = {s0['mu']:g} Pa min, kappa = {s0['kappa']:g}.\n")
+    print(f"Continuum: lambda(k) = theta S' k^2/(mu theta k^2 + kappa Phi) + R' increases monotonically in k; "
+          f"k → ∞ limit S'/mu + R' = {s0['lam_inf']:+.6f} /min; lambda(k_c) = 0 at k_c = {s0['k_c']:.4g} /um "
+          f"(wavelength 2π/k_c = {2 * np.pi / s0['k_c']:.3g} um).  On the grid the discrete version is the same "
+          f"formula with k^2 replaced by K^2 = (2 sin(kh/2)/h)^2 <= (2/h)^2, so the homogeneous state is unstable "
+          f"on the grid iff 2/h > k_c, i.e. h < {2 / s0['k_c']:.4g} um, N > {s0['N'] * s0['h'] * s0['k_c'] / 2:.1f}.\n")
     rows = []
     for s in stab:
-        rows.append([s["N"], f"{s['h']:.4g}", f"{s['lam'][0].real:+.6f}", s["lead_field"],
-                     f"{s['lam_theta'].real:+.6f}", f"{s['lam_grid']:+.6f}", f"{s['lam_inf']:+.6f}",
-                     f"{s['n_diff']}/{s['n_dof']}", f"{s['wall']:.1f}"])
-    print(md_table(["N", "h [um]", "leading λ [1/min]", "leading mode (field)", "θ-branch leading λ",
-                    "dispersion at K = 2/h (k = π/h)", "continuum k→∞", "differential/all unknowns",
-                    "eig wall [s]"], rows))
+        rows.append([s["N"], f"{s['h']:.4g}", f"{s['lam'][0].real:+.6f}", f"{s['lead_field']} ({s['lead_share']:.2f})",
+                     f"{s['lam_theta'].real:+.6f}", f"{s['lam_grid']:+.6f}", f"{s['lam_even_max']:+.6f}",
+                     f"{s['lam_inf']:+.6f}", f"{s['n_diff']}/{s['n_dof']}", f"{s['wall']:.1f}"])
+    print(md_table(["N", "h [um]", "leading λ [1/min]", "its field (share)", "eigenvalue nearest to the formula",
+                    "formula at K = 2/h", "formula, max over even modes k = nπ/L", "continuum k→∞",
+                    "differential/all unknowns", "eig wall [s]"], rows))
     write_csv(os.path.join(OUT, "stability.csv"),
-              ["N", "h", "lam1", "lam2", "lam3", "lead_field", "lam_theta_branch", "lam_disc_K2h", "lam_inf"],
+              ["N", "h", "lam1", "lam2", "lam3", "lead_field", "lam_theta_branch", "lam_disc_K2h", "lam_even_max",
+               "lam_inf", "k_c"],
               [[s["N"], s["h"], s["lam"][0].real, s["lam"][1].real, s["lam"][2].real, s["lead_field"],
-                s["lam_theta"].real, s["lam_grid"], s["lam_inf"]] for s in stab])
-    print("\nLeading eigenvalues of the final states (runs of (a)-(d) at N <= 200):\n")
+                s["lam_theta"].real, s["lam_grid"], s["lam_even_max"], s["lam_inf"], s["k_c"]] for s in stab])
+    print("\nLeading eigenvalues of the steady end states of (a)-(d) (N <= 400):\n")
     rows = []
     for rr in sorted([x for x in res if "eig_final" in x], key=lambda x: x["id"]):
-        rows.append([rr["id"], g(rr["final_v_b"]), ", ".join(f"{z.real:+.2e}" + (f"{z.imag:+.1e}i" if abs(z.imag) > 0 else "")
+        rows.append([rr["id"], g(rr["final_v_b"]), ", ".join(f"{z.real:+.2e}" + (f"{z.imag:+.2e}i" if abs(z.imag) > 0 else "")
                                                              for z in rr["eig_final"][:3]),
-                     "stable" if rr["eig_final"][0].real < 0 else "UNSTABLE"])
+                     "stable" if rr["eig_final"][0].real < 0 else "**UNSTABLE**"])
     print(md_table(["case", "final v_b", "three leading eigenvalues [1/min]", "verdict"], rows) + "\n")
 
     # ---- all cases CSV
     cols = ["id", "group", "label", "error", "final_v_b", "max_abs_v_b", "steady", "final_t", "steps",
             "rejected_steps", "newton_its", "residual_evals", "jacobian_evals", "wall_time", "theta_star",
-            "theta_min", "theta_max", "n_peaks", "lam_grid", "lam_inf", "n_extrema", "t_settle",
-            "steady_residual", "newton_steady_v_b", "command"]
+            "theta_min", "theta_max", "n_peaks", "peak_width_cells", "screening_length", "lam_grid", "lam_inf",
+            "n_extrema", "t_settle", "steady_residual", "newton_steady_v_b", "newton_steady_residual", "command"]
     write_csv(os.path.join(OUT, "cases.csv"), cols,
               [[x.get(c, "") for c in cols] for x in sorted(res, key=lambda x: x["id"])])
     plots(res, stab)
     print(f"Figures and CSV in runs/simplified_study/ (total wall time {time.perf_counter() - t_start:.0f} s).")
 
 
+# ------------------------------------------------------------- optional: Arp0 grid ----
+ARP_GRID = ((4.0, 7.0), (100, 200, 400, 800))
+
+
+def arp_grid():
+    """`runs/simplified_study.py --arp-grid` (not part of the default run: ~8 min): final v_b
+    and clump widths at Arp0 = 4 and 7 for N = 100 ... 800."""
+    os.makedirs(OUT, exist_ok=True)
+    t_start = time.perf_counter()
+    cases = [{"id": f"arp{a:g}_N{N}", "group": "arp_grid", "values": {"Arp0": a, "N": N}, "readings": {},
+              "profiles": True, "eig": False, "label": f"Arp0 = {a:g}, N = {N}"}
+             for a in ARP_GRID[0] for N in ARP_GRID[1]]
+    cases.sort(key=lambda c: -c["values"]["N"])
+    with mp.get_context("spawn").Pool(WORKERS) as pool:
+        res = list(pool.imap_unordered(task, [("case", c) for c in cases]))
+    R = {r["id"]: r for _, r in res}
+    un, npr = machine()
+    print("## Arp0 grid check (Adh0 = 3, default reading)\n")
+    print(f"Command: `{CMD} --arp-grid` (total wall time {time.perf_counter() - t_start:.0f} s with {WORKERS} workers); "
+          f"machine `{un}`, nproc = {npr}; date {datetime.datetime.now().astimezone():%Y-%m-%d %H:%M %Z}.\n")
+    rows = []
+    for a in ARP_GRID[0]:
+        for N in ARP_GRID[1]:
+            r = R[f"arp{a:g}_N{N}"]
+            rows.append([f"{a:g}", N, g(r["final_v_b"]), steady_str(r), r["steps"], r["n_peaks"],
+                         g(r["peak_width_cells"], "{:.1f}"), g(r["peak_width_cells"] * r["h"], "{:.3f}"),
+                         f"{r['wall_time']:.0f}"])
+    print(md_table(["Arp0", "N", "final v_b", "steady criterion", "steps", "θ peaks", "peak width [cells]",
+                    "peak width [um]", "wall [s]"], rows))
+    write_csv(os.path.join(OUT, "arp_grid.csv"), ["Arp0", "N", "final_v_b", "steady", "t_end", "steps", "n_peaks",
+                                                 "peak_width_cells", "h"],
+              [[a, N, R[f"arp{a:g}_N{N}"]["final_v_b"], R[f"arp{a:g}_N{N}"]["steady"], R[f"arp{a:g}_N{N}"]["final_t"],
+                R[f"arp{a:g}_N{N}"]["steps"], R[f"arp{a:g}_N{N}"]["n_peaks"], R[f"arp{a:g}_N{N}"]["peak_width_cells"],
+                R[f"arp{a:g}_N{N}"]["h"]] for a in ARP_GRID[0] for N in ARP_GRID[1]])
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    fig, ax = plt.subplots(2, 2, figsize=(12, 7))
+    for i, a in enumerate(ARP_GRID[0]):
+        for N in ARP_GRID[1]:
+            r = R[f"arp{a:g}_N{N}"]
+            ax[0, i].plot(r["t"], r["vb"], label=f"N = {N}")
+            ax[1, i].plot(r["profiles"]["x"], r["profiles"]["theta"], lw=0.8, label=f"N = {N}")
+        ax[0, i].set_title(f"Arp0 = {a:g}, Adh0 = 3", fontsize=9)
+        ax[0, i].set_xlabel("t [min]")
+        ax[0, i].set_ylabel("v_b [um/min]")
+        ax[1, i].set_xlabel("y [um]")
+        ax[1, i].set_ylabel("final theta")
+        ax[1, i].set_xlim(4, 6)
+        for b in ax[:, i]:
+            b.legend(fontsize=7)
+    fig.tight_layout()
+    fig.savefig(os.path.join(OUT, "arp_grid.png"), dpi=110)
+    plt.close(fig)
+
+
 if __name__ == "__main__":
-    main()
+    if "--arp-grid" in sys.argv[1:]:
+        arp_grid()
+    else:
+        main()

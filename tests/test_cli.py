@@ -106,8 +106,9 @@ def test_killed_run_keeps_its_records(tmp_path):
 
 @pytest.mark.mpi
 def test_two_ranks_equal_one(tmp_path):
+    # frequent progress lines: the progress decision must be collective (it broadcasts v_b)
     args = ["-cell_N", "80", "-cell_t_final", "300", "-cell_output_dt", "10", "-cell_perturb_amp", "0.3",
-            "-cell_psi_form", "hill", "-cell_progress", "0"]
+            "-cell_psi_form", "hill", "-cell_progress", "0.001"]
     r1 = run_cli(args + ["-cell_output", str(tmp_path / "one.h5")])
     r2 = run_cli(args + ["-cell_output", str(tmp_path / "two.h5")], n=2)
     assert r1.returncode == 0 and r2.returncode == 0, r2.stderr

@@ -121,7 +121,7 @@ def test_polarized_state_is_steady_and_direct_solve_agrees():
     m.eval_residual(0.0, X, Xd, F)
     F0 = F.norm(PETSc.NormType.INFINITY)
     Y = X.copy()
-    reason = m.solve_algebraic(0.0, Y, fix=None, prefix="steady_")
+    reason = m.solve_algebraic(0.0, Y, fix=None, prefix="steady_", atol=1e-10)
     assert reason > 0
     m.eval_residual(0.0, Y, Xd, F)
     assert F.norm(PETSc.NormType.INFINITY) < 1e-9
