@@ -41,6 +41,16 @@ from .fields import Field, Global
 
 V_SCALE = 0.1   # um/min: typical network velocity, used for row scaling and tolerances
 
+# the fields and the global unknown shared by the 1-D models (declared once)
+THETA = Field("theta", "1", "F-actin volume fraction", split="actin")
+INTEGRINS = (Field("c_f", "1/um^2", "free integrin", split="integrin"),
+             Field("c_a", "1/um^2", "actin-bound integrin", split="integrin"),
+             Field("c_s", "1/um^2", "substrate-bound integrin", split="integrin"),
+             Field("c_sa", "1/um^2", "substrate- and actin-bound integrin", split="integrin"))
+VELOCITY = Field("v", "um/min", "network velocity relative to the cell, on faces", grid="face",
+                 kind="algebraic", split="flow")
+V_B = Global("v_b", "um/min", "migration speed of the fragment", split="flow")
+
 
 class Fragment1D(StencilDAE):
     """Shared pieces of the 1-D fragment models: geometry, transport and the integrin block."""
@@ -208,16 +218,8 @@ class Fragment1D(StencilDAE):
 class SimplifiedFragment(Fragment1D):
     """Sec. 4.3: myosin slaved to theta, varphi = Phi_u = 0, no tip polymerization (V = 0)."""
 
-    FIELDS = (
-        Field("theta", "1", "F-actin volume fraction", split="actin"),
-        Field("c_f", "1/um^2", "free integrin", split="integrin"),
-        Field("c_a", "1/um^2", "actin-bound integrin", split="integrin"),
-        Field("c_s", "1/um^2", "substrate-bound integrin", split="integrin"),
-        Field("c_sa", "1/um^2", "substrate- and actin-bound integrin", split="integrin"),
-        Field("v", "um/min", "network velocity relative to the cell, on faces", grid="face",
-              kind="algebraic", split="flow"),
-    )
-    GLOBALS = (Global("v_b", "um/min", "migration speed of the fragment", split="flow"),)
+    FIELDS = (THETA, *INTEGRINS, VELOCITY)
+    GLOBALS = (V_B,)
     stencil_width = 1
 
     def __init__(self, P, comm=None):
@@ -274,4 +276,3 @@ class SimplifiedFragment(Fragment1D):
         grows = {"v_b": wts * Phi * vc_face / gscale}
         return rows, grows
 
-MODELS = {"simplified": SimplifiedFragment}

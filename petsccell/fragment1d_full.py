@@ -36,8 +36,8 @@ import numpy as np
 
 from . import ad, laws
 from .ad import lift, where
-from .fields import Field, Global
-from .fragment1d import V_SCALE, Fragment1D
+from .fields import Field
+from .fragment1d import INTEGRINS, THETA, V_B, V_SCALE, VELOCITY, Fragment1D
 
 
 def minimum(a, b):
@@ -48,22 +48,17 @@ def minimum(a, b):
 class FullFragment(Fragment1D):
     """Sec. 4.2: the full model with myosin, two-phase flow and tip polymerization."""
 
-    GLOBALS = (Global("v_b", "um/min", "migration speed of the fragment", split="flow"),)
+    GLOBALS = (V_B,)
     stencil_width = 1
 
     def __init__(self, P, comm=None):
         star = P.readings["myosin"] == "star"
         kind_m = "algebraic" if star else "differential"
         self.FIELDS = (
-            Field("theta", "1", "F-actin volume fraction", split="actin"),
+            THETA,
             Field("m_f", "uM", "free myosin-II", kind=kind_m, split="myosin"),
             Field("m_b", "uM", "F-actin bound myosin-II", kind=kind_m, split="myosin"),
-            Field("c_f", "1/um^2", "free integrin", split="integrin"),
-            Field("c_a", "1/um^2", "actin-bound integrin", split="integrin"),
-            Field("c_s", "1/um^2", "substrate-bound integrin", split="integrin"),
-            Field("c_sa", "1/um^2", "substrate- and actin-bound integrin", split="integrin"),
-            Field("v", "um/min", "network velocity relative to the cell, on faces", grid="face",
-                  kind="algebraic", split="flow"),
+            *INTEGRINS, VELOCITY,
             Field("p", "Pa", "effective hydrostatic pressure", kind="algebraic", split="flow"),
         )
         self.eq = self.homogeneous_equilibrium(P)
