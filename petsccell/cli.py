@@ -63,6 +63,8 @@ def main(argv=None):
     import petsc4py
     petsc4py.init(["petsccell"] + argv)
     from petsc4py import PETSc
+    import signal
+    signal.signal(signal.SIGPIPE, signal.SIG_DFL)   # `petsccell ... | head` ends quietly
     from . import params
     from .run import Simulation, SimulationError, run_attributes
     rank = PETSc.COMM_WORLD.getRank()
@@ -87,7 +89,7 @@ def main(argv=None):
     try:
         sim = Simulation(P, output=out, attrs=run_attributes(P, ["petsccell"] + argv))
         if rank == 0:
-            r = P.readings
+            r = params.readings_for(P)
             print(f"petsccell {P.model}: N = {P.N}, L = {P.L:g} um, t_final = {P.t_final:g} min, "
                   f"Adh0 = {P.Adh0:g}, Arp0 = {P.Arp0:g}, perturb_amp = {P.perturb_amp:+g}")
             print("  readings: " + ", ".join(f"{k}={v}" for k, v in r.items()))

@@ -42,6 +42,7 @@ class Reading:
     item: str            # where in the paper / note
     meaning: str
     printed: str = ""    # the choice that is "the model as printed"
+    models: tuple = ("simplified", "full")   # the configurations it applies to
 
 
 # --------------------------------------------------------------------------------------
@@ -58,7 +59,7 @@ READINGS = [
             {"text": "pi0^f = pi0^c = 5 Pa/uM (Sec. 4.2 text)",
              "table": "pi0^f = pi0^c = 0.0125 Pa/uM (parameter table)"},
             "text", "Sec. 4.2 item 2 vs tab:parameter; note item 2",
-            "tip polymerization pressure coefficients", printed="table"),
+            "tip polymerization pressure coefficients", printed="table", models=("full",)),
     Reading("kappa",
             {"text": "kappa = 1 (Sec. 4.2 item 3: v_c = v)",
              "table": "kappa = 0.5 (parameter table)"},
@@ -68,44 +69,44 @@ READINGS = [
             {"exp": "psi = psi~0 theta^2 exp(-2 theta/theta_opt) (Sec. 4.3 item 1)",
              "hill": "psi = psi^ theta^2/(1 + theta^2/theta_opt^2) (eq. ContractionTheta)"},
             "hill", "Sec. 4.3 item 1, eq. (ContractionTheta); note item 7",
-            "contractile stress law of the simplified model", printed="exp"),
+            "contractile stress law of the simplified model", printed="exp", models=("simplified",)),
     Reading("psi_scale",
             {"table": "psi~0 = 0.625 Pa (parameter table)",
              "eq": "psi0 alpha_m m_f0/(a_max delta_m0) = 3.4e-5 Pa (eq. ContractionTheta as printed)",
              "consistent": "psi0 alpha_m m_f0 a_max/delta_m0 = 21.7 Pa (dimensionally consistent)"},
             "consistent", "tab:parameter vs eq. (ContractionTheta); note item 7",
-            "coefficient of the simplified contractile stress", printed="table"),
+            "coefficient of the simplified contractile stress", printed="table", models=("simplified",)),
     Reading("stress_scale",
             {"one": "stress parameters (psi0, sigma0, mu, varphi, Phi0) as in the table",
              "x400": "psi0, sigma0, mu, varphi, Phi0 in units of 400 Pa (the pi0 text/table ratio)",
              "x400_internal": "only mu, psi0, sigma0 x 400 (varphi, Phi0 as in the table)"},
             "x400_internal", "note item 9", "scale of the table's stress parameters (full model only)",
-            printed="one"),
+            printed="one", models=("full",)),
     Reading("force_sign",
             {"zeroforce": "Phi_u L v_b = -int Phi v_c (eqs. ZeroForce, Tension_u)",
              "printed": "Phi_u L v_b = +int Phi v_c (eq. SubstrateForce as printed)"},
             "zeroforce", "eq. (SubstrateForce) vs (ZeroForce); note structure section",
-            "sign of the substrate force balance (full model)", printed="printed"),
+            "sign of the substrate force balance (full model)", printed="printed", models=("full",)),
     Reading("tip_resistance",
             {"literal": "mu_Gamma evaluated with m_b = 0 at the inflow face, numbers in uM",
              "cell": "mu_Gamma evaluated with the boundary cell's m_b"},
             "literal", "eq. (Polymerization); note item 3",
-            "where m_b is taken in the tip resistance (full model)", printed="literal"),
+            "where m_b is taken in the tip resistance (full model)", printed="literal", models=("full",)),
     Reading("tip_theta",
             {"fixed": "inflow theta at a polymerizing tip is -cell_theta_in",
              "cell": "inflow theta is the boundary cell's theta"},
             "fixed", "note item 5", "F-actin volume fraction carried in at a polymerizing tip",
-            printed="cell"),
+            printed="cell", models=("full",)),
     Reading("tip_law_theta",
             {"cell": "tip laws (a^B, a^f, sigma, 1-theta) at the boundary cell's theta",
              "inflow": "tip laws at the inflow value -cell_theta_in"},
             "cell", "note, second screening", "theta at which the tip laws are evaluated (full model)",
-            printed="cell"),
+            printed="cell", models=("full",)),
     Reading("myosin",
             {"dynamic": "m_f, m_b by eqs. (dtmf), (dtmb) with the quadratic delta_m (Sec. 4.2)",
              "star": "m_f = m_f0, m_b = m_b*(a) pseudo-steady, eq. (MyosinStar)"},
             "dynamic", "Sec. 4.2 vs eq. (MyosinStar)", "myosin kinetics of the full model",
-            printed="dynamic"),
+            printed="dynamic", models=("full",)),
 ]
 READING_BY_NAME = {r.name: r for r in READINGS}
 
@@ -409,3 +410,8 @@ def help_text() -> str:
             unit = f"[{p.unit}]" if p.unit else ""
             out.append(f"  -cell_{p.name:<14s} {d:<22s} {unit:<14s} {p.meaning}")
     return "\n".join(out)
+
+
+def readings_for(P) -> dict:
+    """The readings that apply to the configuration of P (for summaries)."""
+    return {r.name: P.readings[r.name] for r in READINGS if P.model in r.models}
