@@ -100,7 +100,8 @@ class FullFragment(Fragment1D):
         aB = lift(laws.tip_bound_actin(ad.value(a_t), P), a_t)
         mb_t = mb_cell if P.readings["tip_resistance"] == "cell" else 0.0 * mb_cell
         muG = lift(laws.tip_resistance(ad.value(mb_t), P), mb_t)
-        r = muG * (1.0 - P.ac_ratio) * aB * P.a_max
+        amax = P.a_max if P.readings["tip_resistance_units"] == "literal" else 1.0
+        r = muG * (1.0 - P.ac_ratio) * aB * amax
         sig = lift(laws.swelling(ad.value(th_t), P), th_t)
         D = (1.0 + stim) * (pf + pc) + (1.0 - th_t) * p_tip + sig - (1.0 - th_t + th_t * P.kappa_Gamma) * tau
         G = r * V - D
