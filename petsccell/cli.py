@@ -60,6 +60,12 @@ def main(argv=None):
     except ValueError as e:
         return _err(str(e))
 
+    first_rank = os.environ.get("OMPI_COMM_WORLD_RANK", os.environ.get("PMI_RANK", "0")) == "0"
+    if want_help and first_rank:    # petsccell's own options first (PETSc prints its own at init)
+        from . import params as _p
+        print(_p.help_text())
+        print("\nPETSc options follow (-ts_*, -snes_*, -ksp_*, -pc_*; prefixes -init_ and -output_: the "
+              "consistent-initialization and output-projection Newton solves).\n", flush=True)
     import petsc4py
     petsc4py.init(["petsccell"] + argv)
     from petsc4py import PETSc
@@ -70,10 +76,6 @@ def main(argv=None):
     rank = PETSc.COMM_WORLD.getRank()
 
     if want_help:
-        if rank == 0:
-            print(params.help_text())
-            print("\nPETSc solver options (prefix none: -ts_*, -snes_*, -ksp_*, -pc_*; "
-                  "prefix -init_: the consistent-initialization SNES) follow.\n")
         try:
             P = params.from_options()
             Simulation(P).make_ts()
