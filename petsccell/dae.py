@@ -33,7 +33,7 @@ import numpy as np
 from petsc4py import PETSc
 
 from . import ad
-from .fields import split_groups
+from .fields import Global, split_groups
 
 
 def _land():
@@ -89,15 +89,23 @@ class StencilDAE:
 
     FIELDS: tuple = ()
     GLOBALS: tuple = ()
+    CONSERVED: tuple = ()
     stencil_width = 1
 
-    def __init__(self, P, comm=None):
+    def __init__(self, P, comm=None, steady=False):
+        """``steady=True`` builds the system for steady (travelling-wave) solves: for each
+        conserved quantity a multiplier q is appended (see ``fields.Conserved``)."""
         self.P = P
         self.comm = comm or PETSc.COMM_WORLD
         self.mpi = self.comm.tompi4py()
         self.rank, self.size = self.comm.getRank(), self.comm.getSize()
         self.fields = list(self.FIELDS)
-        self.globals = list(self.GLOBALS)
+        self.steady = steady
+        self.conserved = list(self.conserved_quantities()) if steady else []
+        self.targets = {c.name: 0.0 for c in self.conserved}
+        self.globals = list(self.GLOBALS) + [
+            Global("q_" + c.name, c.unit + "/min", f"steady-state multiplier of the total {c.name}",
+                   split="conserved") for c in self.conserved]
         self.dof = len(self.fields)
         self.fidx = {f.name: i for i, f in enumerate(self.fields)}
         self.gidx = {g.name: k for k, g in enumerate(self.globals)}
@@ -188,6 +196,14 @@ class StencilDAE:
         out.destroy()
         return res
 
+    def copy_state_from(self, src, Xsrc, X):
+        """Fill X from the state Xsrc of another model on the same grid (fields and globals
+        matched by name; globals missing from src are 0).  Collective."""
+        data = src.gather(Xsrc)
+        data = self.mpi.bcast(data, root=0) if self.size > 1 else data
+        f, g = data
+        self.scatter_from(f, {gl.name: g.get(gl.name, 0.0) for gl in self.globals}, X)
+
     def scatter_from(self, fields, globals_, X):
         """Fill the global vector X from full arrays (every rank passes the same data)."""
         a = X.getArray()
@@ -202,6 +218,43 @@ class StencilDAE:
     # ------------------------------------------------------------------ residual ----
     def residual(self, t, U, Ud):  # pragma: no cover - abstract
         raise NotImplementedError
+
+    def set_param(self, name, value):
+        """Change one parameter (sweeps, continuation): a new, re-derived parameter set."""
+        from . import params
+        self.P = params.with_values(self.P, **{name: value})
+
+    def conserved_quantities(self):
+        """The quantities the dynamics conserve (fields.Conserved); models may override."""
+        return self.CONSERVED
+
+    def cell_weights(self):
+        """Quadrature weights of the owned points for integrals of cell fields."""
+        raise NotImplementedError
+
+    def conserved_totals(self, X):
+        """{name: integral of the conserved fields} of state X (collective)."""
+        U = self.state(X)
+        w = self.cell_weights()
+        out = {}
+        for c in self.conserved_quantities():
+            loc = float(np.sum(w * sum(U.C(f) for f in c.fields)))
+            out[c.name] = self.mpi.allreduce(loc) if self.size > 1 else loc
+        return out
+
+    def _rows(self, t, U, Ud):
+        """The model's rows plus, in steady mode, the conserved-quantity multipliers."""
+        rows, grows = self.residual(t, U, Ud)
+        if self.conserved:
+            w = self.cell_weights()
+            sc = self.field_scales()
+            for c in self.conserved:
+                q = U.G("q_" + c.name)
+                rows[c.source] = rows[c.source] - q * (w > 0) / sc[c.source]
+                target = self.targets[c.name]
+                tot = sum(U.C(f) for f in c.fields) * w - np.where(self.j == 0, target, 0.0)
+                grows["q_" + c.name] = tot / max(abs(target), 1e-300)
+        return rows, grows
 
     def _check_rows(self, rows, grows):
         missing = [f.name for f in self.fields if f.name not in rows]
@@ -227,7 +280,7 @@ class StencilDAE:
             F.set(np.nan)
             return False
         with np.errstate(all="ignore"):
-            rows, grows = self.residual(t, U, Ud)
+            rows, grows = self._rows(t, U, Ud)
         n = self.xe - self.xs
         fa = F.getArray()
         own = np.empty((n, self.dof))
@@ -245,8 +298,7 @@ class StencilDAE:
     def _dual_rows(self, t, X, Xdot, shift):
         U = self.state(X, dual=True, deriv=1.0)
         Ud = self.state(Xdot, dual=True, deriv=shift)
-        rows, grows = self.residual(t, U, Ud)
-        return rows, grows
+        return self._rows(t, U, Ud)
 
     def _valid(self, o):
         jj = self.j + o
@@ -596,7 +648,7 @@ class StencilDAE:
         a[:n] = own.ravel()
         if self.rank == self.gowner:
             for g in self.globals:
-                a[n + self.gidx[g.name]] = sc[g.name]
+                a[n + self.gidx[g.name]] = sc.get(g.name, 1.0)
         return X
 
 

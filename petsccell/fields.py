@@ -43,3 +43,15 @@ def split_groups(fields, globals_):
     for k, g in enumerate(globals_):
         groups.setdefault(g.group, ([], []))[1].append(k)
     return groups
+
+
+@dataclass(frozen=True)
+class Conserved:
+    """A quantity the dynamics conserve exactly (the integral of ``fields``).  A steady
+    state F(U, 0) = 0 is then determined only up to its value: steady solves append a
+    multiplier q (a global unknown) with the row int sum(fields) = target and the source
+    -q in the rows of ``source``; at a steady state q = 0."""
+    name: str
+    fields: tuple
+    source: str
+    unit: str

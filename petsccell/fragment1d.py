@@ -67,6 +67,10 @@ class Fragment1D(StencilDAE):
         return dict(cell=j < N, left=j == 0, right=j == N, inner=(j >= 1) & (j <= N - 1),
                     last_cell=j == N - 1)
 
+    def cell_weights(self):
+        """h on the points that carry a cell, 0 on the inert point N."""
+        return np.where(self.j < self.N, self.P.h, 0.0)
+
     def in_domain(self, U):
         th = U.arr[:, self.fidx["theta"]]
         return bool(np.all(np.isfinite(U.arr)) and np.all((th > 0.0) & (th < 1.0)))
@@ -222,9 +226,9 @@ class SimplifiedFragment(Fragment1D):
     GLOBALS = (V_B,)
     stencil_width = 1
 
-    def __init__(self, P, comm=None):
+    def __init__(self, P, comm=None, steady=False):
         self.eq = self.homogeneous_equilibrium(P)
-        super().__init__(P, comm)
+        super().__init__(P, comm, steady)
 
     # ---------------------------------------------------------- equilibrium ----
     @staticmethod

@@ -36,7 +36,7 @@ import numpy as np
 
 from . import ad, laws
 from .ad import lift, where
-from .fields import Field
+from .fields import Conserved, Field
 from .fragment1d import INTEGRINS, THETA, V_B, V_SCALE, VELOCITY, Fragment1D
 
 
@@ -51,7 +51,7 @@ class FullFragment(Fragment1D):
     GLOBALS = (V_B,)
     stencil_width = 1
 
-    def __init__(self, P, comm=None):
+    def __init__(self, P, comm=None, steady=False):
         star = P.readings["myosin"] == "star"
         kind_m = "algebraic" if star else "differential"
         self.FIELDS = (
@@ -63,7 +63,13 @@ class FullFragment(Fragment1D):
         )
         self.eq = self.homogeneous_equilibrium(P)
         self.s_force = 1.0 if P.readings["force_sign"] == "zeroforce" else -1.0
-        super().__init__(P, comm)
+        super().__init__(P, comm, steady)
+
+    def conserved_quantities(self):
+        """Total myosin int (m_f + m_b): zero flux of m_f, zero inflow of m_b (dynamic myosin)."""
+        if self.P.readings["myosin"] == "dynamic":
+            return (Conserved("myosin", ("m_f", "m_b"), "m_f", "uM um"),)
+        return ()
 
     # ---------------------------------------------------------- equilibrium ----
     @staticmethod

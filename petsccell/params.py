@@ -263,7 +263,7 @@ class Params(SimpleNamespace):
     (``derive``).  Plain Python floats/strings; no PETSc."""
 
     def as_attrs(self) -> dict:
-        d = {k: v for k, v in vars(self).items() if k not in ("readings", "explicit", "_scaled")}
+        d = {k: v for k, v in vars(self).items() if k not in ("readings", "explicit", "_scaled", "_inputs")}
         d.update({f"reading:{k}": v for k, v in self.readings.items()})
         return d
 
@@ -280,6 +280,7 @@ def build(values: dict | None = None, readings: dict | None = None) -> Params:
     names to choices."""
     values = dict(values or {})
     readings = dict(readings or {})
+    inputs = (dict(values), dict(readings))
     rd = {}
     for r in READINGS:
         ch = readings.pop(r.name, r.default)
@@ -288,7 +289,7 @@ def build(values: dict | None = None, readings: dict | None = None) -> Params:
         rd[r.name] = ch
     if readings:
         raise ParamError(f"unknown reading(s): {', '.join(readings)}")
-    P = Params(readings=rd, explicit=sorted(values))
+    P = Params(readings=rd, explicit=sorted(values), _inputs=inputs)
     for p in PARAMS:
         v = values.pop(p.name) if p.name in values else default_value(p, rd)
         if v is not None:
@@ -302,6 +303,13 @@ def build(values: dict | None = None, readings: dict | None = None) -> Params:
         raise ParamError(f"unknown parameter(s): {', '.join('-cell_' + k for k in values)}")
     derive(P)
     return P
+
+
+def with_values(P: Params, **values) -> Params:
+    """A new parameter set: P's inputs with some values changed (re-validated, re-derived).
+    Used by sweeps and continuation, where one parameter (e.g. Adh0) varies."""
+    vals, rd = P._inputs
+    return build(dict(vals, **values), dict(rd))
 
 
 def derive(P: Params) -> Params:

@@ -1,0 +1,398 @@
+"""Steady (travelling-wave) states in the cell frame and their continuation.
+
+A migrating fragment of fixed length is a steady state of the DAE in its own frame with
+the speed v_b an unknown:  F(U, 0; lambda) = 0  (all rows; for conserved quantities the
+multiplier rows of ``fields.Conserved`` make the system square).  ``SteadySolver`` solves
+it with Newton (LU), continues it in a parameter lambda (any -cell_ parameter, optionally
+in log10) by natural-parameter or pseudo-arclength continuation with step control, detects
+folds (sign change of d lambda/ds along the arclength tangent) and classifies stability by
+the leading eigenvalues of the linearization (``petsccell.stability``, dense, one rank).
+
+Pseudo-arclength (Keller): unknowns (U, lambda), tangent (t_U, t_l) normalized in the
+scaled norm  ||U||_w^2 = sum (U_i/s_i)^2 / n  (s_i the field scales) + t_l^2; corrector
+Newton on  [F(U, lambda); <t_U, U - U_p>_w + t_l (lambda - lambda_p)] = 0  by bordering:
+J a = -F, J b = -F_lambda (one LU, two solves), d lambda = -(g + <t, a>_w)/(t_l + <t, b>_w),
+dU = a + d lambda b.  F_lambda is a central difference in lambda (two residual evaluations).
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+from petsc4py import PETSc
+
+
+
+class ContinuationError(RuntimeError):
+    pass
+
+
+@dataclass
+class Point:
+    lam: float                  # the parameter value (not its log)
+    v_b: float
+    X: object                   # PETSc Vec (steady-mode layout)
+    newton_its: int
+    tangent_l: float = float("nan")
+    eigs: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    stable: object = None       # True / False / None (not computed)
+    fold: bool = False
+    indicators: dict = field(default_factory=dict)
+
+
+class SteadySolver:
+    """Newton and continuation for the steady states of a steady-mode model."""
+
+    def __init__(self, model, param=None, log=False, tol=1e-9, max_it=25, comm=None):
+        if not model.steady:
+            raise ValueError("SteadySolver needs a model built with steady=True")
+        self.m = model
+        self.param = param
+        self.log = log
+        self.tol = tol
+        self.max_it = max_it
+        self.J = model.matrix().duplicate()
+        self.ksp = PETSc.KSP().create(comm=model.comm)
+        self.ksp.setOptionsPrefix("steady_")
+        self.ksp.setType(PETSc.KSP.Type.PREONLY)
+        self.ksp.getPC().setType(PETSc.PC.Type.LU if model.size == 1 else PETSc.PC.Type.REDUNDANT)
+        self.ksp.setFromOptions()
+        self.Xd = model.createGlobalVec()
+        self.Xd.set(0.0)
+        self.F = model.createGlobalVec()
+        self.w = model.scale_vector(model.createGlobalVec())
+        self.w.reciprocal()                       # 1/scale
+        self.n = model.ntot
+        self.counters = {"newton": 0, "residual": 0, "jacobian": 0}
+
+    # ------------------------------------------------------------ parameters ----
+    def _mu(self, lam):
+        return math.log10(lam) if self.log else lam
+
+    def _lam(self, mu):
+        return 10.0 ** mu if self.log else mu
+
+    def set_param(self, lam):
+        """Set the continuation parameter of the model (re-derived rates)."""
+        self.m.set_param(self.param, float(lam))
+
+    def param_value(self):
+        return float(getattr(self.m.P, self.param))
+
+    # ---------------------------------------------------------------- pieces ----
+    def residual(self, X, F):
+        self.counters["residual"] += 1
+        ok = self.m.eval_residual(0.0, X, self.Xd, F)
+        return ok
+
+    def jacobian(self, X):
+        self.counters["jacobian"] += 1
+        self.m.eval_jacobian(0.0, X, self.Xd, 0.0, self.J)
+        self.ksp.setOperators(self.J)
+
+    def dF_dmu(self, X, out):
+        """F_mu by central differences in mu (= lambda or log10 lambda)."""
+        mu = self._mu(self.param_value())
+        eps = 1e-6 * max(1.0, abs(mu))
+        Fp, Fm = self.F.duplicate(), self.F.duplicate()
+        P0 = self.m.P
+        self.set_param(self._lam(mu + eps))
+        self.residual(X, Fp)
+        self.set_param(self._lam(mu - eps))
+        self.residual(X, Fm)
+        self.m.P = P0
+        Fp.axpy(-1.0, Fm)
+        Fp.scale(1.0 / (2 * eps))
+        Fp.copy(out)
+        Fp.destroy()
+        Fm.destroy()
+
+    def wdot(self, a, b):
+        """Scaled inner product <a, b>_w = sum a_i b_i / s_i^2 / n."""
+        t = a.copy()
+        t.pointwiseMult(t, self.w)
+        u = b.copy()
+        u.pointwiseMult(u, self.w)
+        r = t.dot(u) / self.n
+        t.destroy()
+        u.destroy()
+        return r
+
+    def fnorm(self, F):
+        return F.norm(PETSc.NormType.INFINITY)
+
+    # ---------------------------------------------------------------- Newton ----
+    def newton(self, X):
+        """Newton on F(X, 0) = 0 at the current parameter (in place).  Full steps, halved
+        only to stay in the admissible domain; if that does not converge, again from the
+        initial guess with Armijo backtracking on ||F||_2.  Returns the iteration count;
+        raises ContinuationError on failure."""
+        X0 = X.copy()
+        try:
+            return self._newton(X, armijo=False)
+        except ContinuationError:
+            X0.copy(X)
+            return self._newton(X, armijo=True)
+        finally:
+            X0.destroy()
+
+    def _newton(self, X, armijo):
+        dX, Y, FY = X.duplicate(), X.duplicate(), X.duplicate()
+        r = float("inf")
+        try:
+            for it in range(self.max_it + 1):
+                if not self.residual(X, self.F):
+                    raise ContinuationError("Newton left the admissible domain (theta outside (0, 1))")
+                r = self.fnorm(self.F)
+                if r < self.tol:
+                    return it
+                if it == self.max_it or not np.isfinite(r):
+                    break
+                r2 = self.F.norm()
+                self.jacobian(X)
+                self.counters["newton"] += 1
+                self.F.scale(-1.0)
+                self.ksp.solve(self.F, dX)
+                step = 1.0
+                while step > 1e-6:
+                    X.copy(Y)
+                    Y.axpy(step, dX)
+                    if self.residual(Y, FY) and (not armijo or FY.norm() <= (1 - 1e-4 * step) * r2):
+                        break
+                    step *= 0.5
+                Y.copy(X)
+        finally:
+            dX.destroy()
+            Y.destroy()
+            FY.destroy()
+        raise ContinuationError(f"Newton did not converge (|F| = {r:.3e})")
+
+    def solve(self, X):
+        """Steady state at the current parameter from the initial guess X (in place)."""
+        its = self.newton(X)
+        return self.point(X, its)
+
+    def point(self, X, its, tangent_l=float("nan")):
+        g = self.m._globals(X)
+        p = Point(lam=self.param_value() if self.param else float("nan"), v_b=g.get("v_b", float("nan")),
+                  X=X.copy(), newton_its=its, tangent_l=tangent_l)
+        if hasattr(self.m, "indicators"):
+            p.indicators = self.m.indicators(X)
+        return p
+
+    # -------------------------------------------------------------- tangents ----
+    def tangent(self, X, prev=None):
+        """Unit tangent (t_U, t_mu) of the branch at the solution X: J z = -F_mu,
+        t = (z, 1)/norm, oriented along ``prev`` (a (Vec, float) pair) if given."""
+        self.jacobian(X)
+        Fm = self.F.duplicate()
+        self.dF_dmu(X, Fm)
+        Fm.scale(-1.0)
+        z = X.duplicate()
+        self.ksp.solve(Fm, z)
+        nrm = math.sqrt(self.wdot(z, z) + 1.0)
+        z.scale(1.0 / nrm)
+        tl = 1.0 / nrm
+        if prev is not None and self.wdot(z, prev[0]) + tl * prev[1] < 0:
+            z.scale(-1.0)
+            tl = -tl
+        Fm.destroy()
+        return z, tl
+
+    # ------------------------------------------------------ natural parameter ----
+    def natural(self, X, values, stability=False, monitor=None):
+        """Natural-parameter continuation through ``values`` (lambda), each solve started
+        from the previous solution extrapolated linearly (secant predictor)."""
+        pts, prev = [], None
+        for lam in values:
+            self.set_param(lam)
+            Y = X.copy()
+            if prev is not None and len(pts) >= 2:
+                a, b = pts[-2], pts[-1]
+                f = (self._mu(lam) - self._mu(b.lam)) / (self._mu(b.lam) - self._mu(a.lam))
+                Y.axpy(f, b.X)
+                Y.axpy(-f, a.X)
+            its = self.newton(Y)
+            p = self.point(Y, its)
+            if stability:
+                self.classify(p)
+            pts.append(p)
+            Y.copy(X)
+            prev = p
+            if monitor:
+                monitor(p)
+        return pts
+
+    # ----------------------------------------------------- pseudo-arclength ----
+    def arclength(self, X, lam_end, ds=0.05, ds_min=1e-5, ds_max=0.5, max_points=200,
+                  stability=False, monitor=None, direction=+1, lam_min=None, lam_max=None):
+        """Pseudo-arclength continuation from the solution X at the current parameter
+        towards lam_end (the branch may fold back: it stops when lambda leaves
+        [lam_min, lam_max] or after max_points).  ds is in the scaled norm, mu units."""
+        lam0 = self.param_value()
+        lo = lam_min if lam_min is not None else min(lam0, lam_end)
+        hi = lam_max if lam_max is not None else max(lam0, lam_end)
+        p = self.point(X, 0)
+        tU, tl = self.tangent(X)
+        if tl * (self._mu(lam_end) - self._mu(lam0)) * direction < 0:
+            tU.scale(-1.0)
+            tl = -tl
+        p.tangent_l = tl
+        if stability:
+            self.classify(p)
+        pts = [p]
+        if monitor:
+            monitor(p)
+        U, mu = X.copy(), self._mu(lam0)
+        self.folds = []
+        while len(pts) < max_points:
+            res = self._corrector(U, mu, tU, tl, ds)
+            if res is None:
+                ds *= 0.5
+                if ds < ds_min:
+                    raise ContinuationError(f"step size below {ds_min} at {self.param} = {self._lam(mu):.6g}")
+                continue
+            Y, muY, its = res
+            self.set_param(self._lam(muY))
+            tU2, tl2 = self.tangent(Y, prev=(tU, tl))
+            q = self.point(Y, its, tangent_l=tl2)
+            if tl2 * tl < 0:
+                q.fold = True
+                self.folds.append(self._refine_fold(U, mu, tU, tl, ds))
+                self.set_param(self._lam(muY))
+            if stability:
+                self.classify(q)
+            pts.append(q)
+            if monitor:
+                monitor(q)
+            U.destroy()
+            tU.destroy()
+            U, mu, tU, tl = Y, muY, tU2, tl2
+            ds = min(ds * (1.5 if its <= 3 else 0.7 if its > 6 else 1.0), ds_max)
+            lam = self._lam(mu)
+            if not (lo - 1e-12 <= lam <= hi + 1e-12):
+                break
+        return pts
+
+    def _corrector(self, U, mu, tU, tl, ds):
+        """Pseudo-arclength predictor-corrector step of length ds from (U, mu) along
+        (tU, tl).  Returns (Y, mu_Y, its) or None if Newton fails."""
+        Fm, a, b = self.F.duplicate(), U.duplicate(), U.duplicate()
+        Up = U.copy()
+        Up.axpy(ds, tU)
+        mup = mu + ds * tl
+        Y, muY = Up.copy(), mup
+        ok, its = False, 0
+        try:
+            for its in range(1, self.max_it + 1):
+                self.set_param(self._lam(muY))
+                if not self.residual(Y, self.F):
+                    break
+                D = Y.copy()
+                D.axpy(-1.0, Up)
+                g = self.wdot(tU, D) + tl * (muY - mup)
+                D.destroy()
+                r = self.fnorm(self.F)
+                if r < self.tol and abs(g) < 1e-12:
+                    ok = True
+                    break
+                self.jacobian(Y)
+                self.counters["newton"] += 1
+                self.dF_dmu(Y, Fm)
+                self.F.scale(-1.0)
+                self.ksp.solve(self.F, a)          # J a = -F
+                Fm.scale(-1.0)
+                self.ksp.solve(Fm, b)              # J b = -F_mu
+                dmu = -(g + self.wdot(tU, a)) / (tl + self.wdot(tU, b))
+                if not np.isfinite(dmu):
+                    break
+                Y.axpy(1.0, a)
+                Y.axpy(dmu, b)
+                muY += dmu
+        finally:
+            Fm.destroy()
+            a.destroy()
+            b.destroy()
+            Up.destroy()
+        if not ok:
+            Y.destroy()
+            return None
+        return Y, muY, its
+
+    def _refine_fold(self, U, mu, tU, tl, ds, tol=1e-10, max_it=40):
+        """Locate the fold between (U, mu) and the step ds along (tU, tl): the step length
+        where the tangent's parameter component vanishes (secant on t_mu(step), safeguarded
+        by bisection).  Returns a dict with the fold's parameter value and v_b."""
+        lo, hi, f_lo = 0.0, ds, tl
+        _, f_hi, Y_hi, mu_hi = self._tl_at(U, mu, tU, tl, hi)
+        best = (mu_hi, Y_hi)
+        for _ in range(max_it):
+            x = hi - f_hi * (hi - lo) / (f_hi - f_lo) if f_hi != f_lo else 0.5 * (lo + hi)
+            if not (lo < x < hi) or (hi - lo) < 1e-14:
+                x = 0.5 * (lo + hi)
+            ok, fx, Yx, mux = self._tl_at(U, mu, tU, tl, x)
+            if not ok:
+                break
+            best = (mux, Yx)
+            if abs(fx) < tol:
+                break
+            if fx * f_lo > 0:
+                lo, f_lo = x, fx
+            else:
+                hi, f_hi = x, fx
+        mu_f, Y_f = best
+        g = self.m._globals(Y_f)
+        return {"lam": self._lam(mu_f), "v_b": g.get("v_b", float("nan")),
+                "indicators": self.m.indicators(Y_f) if hasattr(self.m, "indicators") else {}}
+
+    def _tl_at(self, U, mu, tU, tl, step):
+        res = self._corrector(U, mu, tU, tl, step)
+        if res is None:
+            return False, float("nan"), None, float("nan")
+        Y, muY, _ = res
+        self.set_param(self._lam(muY))
+        _, t2 = self.tangent(Y, prev=(tU, tl))
+        return True, t2, Y, muY
+
+    # -------------------------------------------------------------- stability ----
+    def classify(self, p, transient_model=None, k=6):
+        """Leading eigenvalues of the linearized DAE at p (dense, one rank): growth rates
+        of the dynamics (the transient model, without multipliers).  A zero eigenvalue
+        of a conserved quantity's neutral mode is excluded."""
+        from .stability import leading_eigenvalues
+        if self.m.size != 1:
+            return p
+        tm = transient_model or self._transient_model()
+        Xt = tm.createGlobalVec()
+        tm.copy_state_from(self.m, p.X, Xt)
+        tm.P = self.m.P
+        if self.param and np.isfinite(p.lam):      # the parameter of the point, not the current one
+            tm.set_param(self.param, p.lam)
+        lam = leading_eigenvalues(tm, Xt, k=k + len(self.m.conserved))
+        if self.m.conserved:      # drop the neutral modes of the conserved quantities
+            keep = np.ones(len(lam), dtype=bool)
+            for _ in self.m.conserved:
+                i = int(np.argmin(np.abs(lam) + (~keep) * 1e300))
+                if abs(lam[i]) < 1e-7:
+                    keep[i] = False
+            lam = lam[keep]
+        p.eigs = lam[:k]
+        p.stable = bool(np.all(p.eigs.real < 0)) if len(p.eigs) else None
+        Xt.destroy()
+        return p
+
+    def _transient_model(self):
+        if not hasattr(self, "_tm"):
+            self._tm = type(self.m)(self.m.P, self.m.comm, steady=False)
+        return self._tm
+
+
+def steady_model_from(model, X):
+    """A steady-mode copy of ``model`` (same parameters and communicator) and the state X
+    transferred to it; the conserved totals are taken from X.  Returns (steady_model, Xs)."""
+    sm = type(model)(model.P, model.comm, steady=True)
+    Xs = sm.createGlobalVec()
+    sm.copy_state_from(model, X, Xs)
+    sm.targets = sm.conserved_totals(Xs)
+    return sm, Xs

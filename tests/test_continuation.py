@@ -1,0 +1,116 @@
+"""Steady (travelling-wave) solves, continuation through a fold, stability classification."""
+import math
+from types import SimpleNamespace
+
+import numpy as np
+import pytest
+from petsc4py import PETSc
+
+from helpers import simulate
+from petsccell.continuation import SteadySolver, steady_model_from
+from petsccell.dae import StencilDAE
+from petsccell.fields import Field
+
+
+class Bratu(StencilDAE):
+    """u_t = u_yy + lambda exp(u) on [0, 1], u(0) = u(1) = 0, on the points y_j = j/N.
+    Steady states fold at lambda* = 3.51383... (continuum); the discrete fold of this
+    second-order scheme is lambda*(1 + O(h^2))."""
+
+    FIELDS = (Field("u", "1", "Bratu unknown"),)
+    GLOBALS = ()
+
+    def residual(self, t, U, Ud):
+        P, j = self.P, self.j
+        h = 1.0 / self.N
+        u, um, up = U.C("u"), U.C("u", -1), U.C("u", 1)
+        lap = (um - 2 * u + up) / h**2
+        from petsccell import ad
+        e = ad.lift((np.exp(ad.value(u)), np.exp(ad.value(u))), u)
+        inner = Ud.C("u") - lap - P.lam * e
+        return {"u": ad.where((j == 0) | (j == self.N), u, inner)}, {}
+
+    def initial_state(self, X):
+        X.set(0.0)
+
+    def cell_weights(self):
+        return np.full(len(self.j), 1.0 / self.N)
+
+    def set_param(self, name, value):
+        self.P = SimpleNamespace(**dict(vars(self.P), **{name: value}))
+
+    def indicators(self, X):
+        f, _ = self.gather(X)
+        return {"u_mid": float(f["u"][self.N // 2])}
+
+
+def test_arclength_passes_the_bratu_fold():
+    N = 64
+    m = Bratu(SimpleNamespace(N=N, lam=0.5), PETSc.COMM_SELF, steady=True)
+    X = m.createGlobalVec()
+    m.initial_state(X)
+    S = SteadySolver(m, param="lam", tol=1e-10)
+    p0 = S.solve(X)
+    pts = S.arclength(p0.X, 4.0, ds=0.2, ds_max=0.5, max_points=80, lam_min=0.4, lam_max=4.0)
+    lam = np.array([p.lam for p in pts])
+    umid = np.array([p.indicators["u_mid"] for p in pts])
+    folds = [i for i, p in enumerate(pts) if p.fold]
+    assert len(folds) == 1                                   # exactly one fold detected
+    i = folds[0]
+    # the branch turned: lambda rose to the fold, then fell while u kept growing
+    assert np.all(np.diff(lam[:i]) > 0) and lam[-1] < lam[i] - 0.5
+    assert np.all(np.diff(umid) > 0)
+    # closed form: u = 2 ln(cosh(a)/cosh(a (2y - 1))), lambda = 8 a^2/cosh^2(a); the fold is
+    # at a coth(a)... i.e. a = coth(a) (a = 1.19967864)
+    a = 1.2
+    for _ in range(50):
+        a -= (a - 1 / math.tanh(a)) / (1 + 1 / math.sinh(a) ** 2)
+    lam_star, u_star = 8 * a**2 / math.cosh(a) ** 2, 2 * math.log(math.cosh(a))
+    assert lam_star == pytest.approx(3.513830719, rel=1e-9)
+    assert len(S.folds) == 1
+    f = S.folds[0]
+    assert lam.max() < f["lam"] + 1e-9                      # no computed point beyond it
+    assert abs(f["lam"] - lam_star) < 2e-3                   # O(h^2) of the discretization
+    assert abs(f["indicators"]["u_mid"] - u_star) < 5e-3
+
+
+def test_direct_solve_equals_converged_transient_simplified():
+    s = simulate({"N": 100, "t_final": 20000.0, "output_dt": 200.0, "steady_tol": 1e-9})
+    sm, Xs = steady_model_from(s.model, s.X)
+    S = SteadySolver(sm)
+    p = S.solve(Xs)
+    vb_t = s.model._globals(s.X)["v_b"]
+    assert abs(vb_t) > 1e-3 and abs(p.v_b - vb_t) <= 1e-6 * abs(vb_t)
+    S.classify(p)
+    assert p.stable is True and p.eigs[0].real < 0
+
+
+def test_natural_and_arclength_continuation_agree():
+    s = simulate({"N": 100, "t_final": 20000.0, "output_dt": 500.0, "steady_tol": 1e-9})
+    sm, Xs = steady_model_from(s.model, s.X)
+    S = SteadySolver(sm, param="Adh0", log=True)
+    p = S.solve(Xs)
+    assert abs(p.v_b) > 1e-3
+    arc = S.arclength(p.X, 1.0, ds=0.1, max_points=60, lam_min=1.0, lam_max=3.0)
+    assert arc[-1].lam < 1.0 + 1e-9 and len(arc) > 4
+    picks = arc[1::max(1, len(arc) // 4)]
+    nat = S.natural(p.X, [a.lam for a in picks])
+    for a, q in zip(picks, nat):
+        assert q.v_b == pytest.approx(a.v_b, rel=1e-7)      # the same states on the same branch
+
+
+def test_full_model_steady_symmetric_state_with_myosin_multiplier():
+    s = simulate({"model": "full", "N": 40, "t_final": 200.0, "output_dt": 50.0, "perturb_amp": 0.0,
+                  "perturb_sym": 0.1, "mu": 10.0})
+    sm, Xs = steady_model_from(s.model, s.X)
+    assert [g.name for g in sm.globals] == ["v_b", "q_myosin"]
+    M0 = sm.targets["myosin"]
+    S = SteadySolver(sm, param="Adh0")
+    p = S.solve(Xs)
+    g = sm._globals(p.X)
+    assert abs(g["q_myosin"]) < 1e-10 and abs(g["v_b"]) < 1e-12      # symmetric rest, q = 0
+    assert sm.conserved_totals(p.X)["myosin"] == pytest.approx(M0, rel=1e-12)
+    # the same state, continued a little in Adh0, stays symmetric and keeps its myosin
+    pts = S.natural(p.X, [3.0, 3.3])
+    assert abs(pts[-1].v_b) < 1e-10
+    assert sm.conserved_totals(pts[-1].X)["myosin"] == pytest.approx(M0, rel=1e-12)
