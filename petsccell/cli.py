@@ -2,6 +2,9 @@
 for the user or chooses an exit code.
 
   petsccell [run] [-options_file F] [-cell_* ...] [PETSc options]   time integration
+  petsccell sweep -cell_sweep NAME -cell_sweep_values a,b,...         parameter sweep (MPI groups)
+  petsccell solve [-cell_restart F.h5]                                 direct steady (travelling-wave) solve
+  petsccell continue -cell_cont_param NAME -cell_cont_to V            branch continuation + stability
   petsccell plot FILE.h5 [-o FILE.png]                                 figure of a run
   petsccell -help                                                      every option
 
@@ -13,7 +16,8 @@ from __future__ import annotations
 import os
 import sys
 
-USAGE = "usage: petsccell [run|plot] [-options_file FILE] [-cell_<name> value ...] [PETSc options]"
+USAGE = ("usage: petsccell [run|sweep|solve|continue|plot] [-options_file FILE] [-cell_<name> value ...] "
+         "[PETSc options]")
 
 
 def _err(msg, code=2):
@@ -52,7 +56,7 @@ def main(argv=None):
         cmd = argv.pop(0)
     if cmd == "plot":
         return _plot(argv)
-    if cmd != "run":
+    if cmd not in ("run", "sweep", "solve", "continue"):
         return _err(f"unknown command '{cmd}'; {USAGE}")
     want_help = any(a in ("-help", "--help", "-h") for a in argv)
     try:
@@ -87,6 +91,8 @@ def main(argv=None):
         P = params.from_options()
     except params.ParamError as e:
         return _err(str(e)) if rank == 0 else 2
+    if cmd != "run":
+        return _steady_commands(cmd, P, ["petsccell", cmd] + argv, rank)
     out = P.output or _default_output(argv, P)
     try:
         sim = Simulation(P, output=out, attrs=run_attributes(P, ["petsccell"] + argv))
@@ -113,6 +119,47 @@ def main(argv=None):
             plot_run(out, png)
             print(f"  figure: {png}")
     return 0
+
+
+def _steady_commands(cmd, P, argv, rank):
+    """`sweep`, `solve`, `continue`: the same error handling as `run`."""
+    from petsc4py import PETSc
+    from . import params
+    from .continuation import ContinuationError
+    from .run import SimulationError
+    try:
+        if cmd == "sweep":
+            from .sweep import run_sweep
+            rows = run_sweep(P, argv)
+            if rank == 0:
+                _sweep_summary(P, rows)
+        else:
+            from .branches import continue_branch, solve_steady
+            (solve_steady if cmd == "solve" else continue_branch)(P, argv)
+    except params.ParamError as e:
+        return _err(str(e)) if rank == 0 else 2
+    except ValueError as e:
+        return _err(str(e)) if rank == 0 else 2
+    except (SimulationError, ContinuationError) as e:
+        return _err(str(e), 3) if rank == 0 else 3
+    except PETSc.Error as e:
+        return _err(_petsc_message(e), 3) if rank == 0 else 3
+    except KeyboardInterrupt:
+        return _err("interrupted", 130)
+    return 0
+
+
+def _sweep_summary(P, rows):
+    print(f"\n{P.sweep:>12s} {'v_b (transient)':>16s} {'v_b (direct)':>14s} {'steady':>6s} {'stable':>6s} "
+          f"{'|F_c| rear':>10s} {'|F_c| tip':>10s} {'c_sa rear':>10s} {'c_sa tip':>10s}")
+    for r in rows:
+        if r["status"] != "ok":
+            print(f"{r['value']:12.6g}  FAILED: {r['message']}")
+            continue
+        f = lambda x, fmt: (fmt % x) if x is not None else "-"
+        print(f"{r['value']:12.6g} {r['v_b']:+16.6e} {f(r['v_b_direct'], '%+14.6e'):>14s} "
+              f"{str(bool(r['steady'])):>6s} {str(r['stable']):>6s} {r['Fc_rear']:10.3e} {r['Fc_tip']:10.3e} "
+              f"{r['csa_rear']:10.4g} {r['csa_tip']:10.4g}")
 
 
 def _petsc_message(e):

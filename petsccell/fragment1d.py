@@ -214,6 +214,24 @@ class Fragment1D(StencilDAE):
                 "diagnostics/actin_mass": np.sum(P.h * th),
                 "diagnostics/actin_assembly": np.sum(P.h * laws.assembly(th, P)[0])}
 
+    def indicators_from_fields(self, f, g):
+        """Fig. CurvesFcsa's indicators from full arrays: the load |F_c| = |Phi0 theta v_c|
+        per FA site and c_sa in the cell at the rear and at the (leading) tip.  The front
+        is y = L for v_b >= 0 (at rest, v_b = 0, the rear is y = 0 by convention)."""
+        P = self.P
+        th, csa, v = f["theta"][:-1], f["c_sa"][:-1], f["v"]
+        vb = g["v_b"]
+        Fc = np.abs(P.Phi0 * th * (P.kappa * 0.5 * (v[1:] + v[:-1]) + vb))
+        rear, tip = (0, -1) if vb >= 0 else (-1, 0)
+        return {"Fc_rear": float(Fc[rear]), "Fc_tip": float(Fc[tip]),
+                "csa_rear": float(csa[rear]), "csa_tip": float(csa[tip])}
+
+    def indicators(self, X):
+        """The indicators of state X on every rank (collective)."""
+        data = self.gather(X)
+        out = self.indicators_from_fields(*data) if data is not None else None
+        return self.mpi.bcast(out, root=0) if self.size > 1 else out
+
     def inert(self, U, name, sc, ref):
         """Row of an unused cell slot at the last DMDA point: (u - ref)/scale = 0."""
         return (U.C(name) - ref) / sc[name]

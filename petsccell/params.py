@@ -218,6 +218,29 @@ PARAMS = [
           group="run"),
     Param("plot", False, "", "write a PNG of v_b(t) and final profiles next to the output",
           kind="bool", group="output"),
+    # --- `petsccell sweep` ---------------------------------------------------------
+    Param("sweep", "", "", "parameter to sweep (a -cell_ parameter name, e.g. Adh0)", kind="str",
+          group="sweep"),
+    Param("sweep_values", "", "", "comma-separated values of the swept parameter", kind="str", group="sweep"),
+    Param("sweep_range", "", "", "alternatively start:stop:n[:log] (n values, log-spaced with :log)",
+          kind="str", group="sweep"),
+    Param("sweep_out", "", "", "sweep directory (default runs/sweep_<param>); resumable", kind="str",
+          group="sweep"),
+    Param("sweep_groups", 0, "", "number of rank groups solving points in parallel (0: one per rank)",
+          kind="int", bounds="nonneg", group="sweep"),
+    Param("sweep_polish", True, "", "finish each point with a direct steady solve and its eigenvalues",
+          kind="bool", group="sweep"),
+    Param("sweep_save", False, "", "keep each point's run file (points/<i>.h5)", kind="bool", group="sweep"),
+    # --- `petsccell continue` ------------------------------------------------------
+    Param("cont_param", "", "", "continuation parameter (e.g. Adh0, Arp0, mu)", kind="str", group="continuation"),
+    Param("cont_to", 0.0, "", "end value of the continuation parameter", bounds="any", group="continuation"),
+    Param("cont_log", False, "", "continue in log10 of the parameter", kind="bool", group="continuation"),
+    Param("cont_ds", 0.05, "1", "initial arclength step (scaled norm)", bounds="pos", group="continuation"),
+    Param("cont_ds_max", 0.5, "1", "largest arclength step", bounds="pos", group="continuation"),
+    Param("cont_points", 200, "", "largest number of points", kind="int", bounds="int>=2", group="continuation"),
+    Param("cont_stability", True, "", "leading eigenvalues at each point (dense, one rank)", kind="bool",
+          group="continuation"),
+    Param("cont_out", "", "", "output stem (default runs/cont_<param>)", kind="str", group="continuation"),
 ]
 PARAM_BY_NAME = {p.name: p for p in PARAMS}
 
@@ -411,8 +434,9 @@ def help_text() -> str:
     for p in PARAMS:
         groups.setdefault(p.group, []).append(p)
     titles = {"model": "Model parameters (tab:parameter and Sec. 4.2 text)", "run": "Run",
-              "protocol": "Protocols (full model)", "numerics": "Numerics", "output": "Output"}
-    for g in ("model", "run", "protocol", "numerics", "output"):
+              "protocol": "Protocols (full model)", "numerics": "Numerics", "output": "Output",
+              "sweep": "petsccell sweep", "continuation": "petsccell continue (and solve)"}
+    for g in ("model", "run", "protocol", "numerics", "output", "sweep", "continuation"):
         out.append("")
         out.append(titles[g] + ":")
         for p in groups[g]:

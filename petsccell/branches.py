@@ -1,0 +1,177 @@
+"""`petsccell solve` and `petsccell continue`: steady (travelling-wave) states from the
+command line.
+
+    petsccell solve    -options_file options/full.opts -cell_restart runs/full/polarized.h5
+    petsccell continue -options_file options/simplified.opts -cell_cont_param Adh0 -cell_cont_to 0.01 -cell_cont_log
+
+The start state is the last record of ``-cell_restart`` or, without it, the end of a
+transient run to the steady criterion (defaults -cell_steady_tol 1e-8, -cell_t_final 20000
+unless given).  ``solve`` writes the steady state as a one-record run file (usable as a
+restart and by ``petsccell plot``); ``continue`` writes <stem>.csv/.h5/.png with one row
+per branch point (parameter, v_b, stability, leading eigenvalue, fold flag, indicators).
+"""
+from __future__ import annotations
+
+import csv
+import os
+import time
+
+import numpy as np
+from petsc4py import PETSc
+
+from . import params as prm
+from .continuation import SteadySolver, steady_model_from
+from .models import MODELS
+from .run import Simulation, run_attributes
+
+
+def _say(*a):
+    if PETSc.COMM_WORLD.getRank() == 0:
+        print(*a, flush=True)
+
+
+def start_state(P):
+    """(transient model, X): the restart record, or a transient run to the steady criterion."""
+    if P.restart:
+        from .output import read_state
+        m = MODELS[P.model](P, PETSc.COMM_WORLD)
+        f, g = read_state(P.restart, m)
+        X = m.createGlobalVec()
+        m.scatter_from(f, g, X)
+        _say(f"start: the last record of {P.restart}")
+        return m, X
+    extra = {"output": "", "plot": False}
+    if "steady_tol" not in P.explicit:
+        extra["steady_tol"] = 1e-8
+    if "t_final" not in P.explicit:
+        extra["t_final"] = 20000.0
+    Q = prm.with_values(P, **extra)
+    sim = Simulation(Q)
+    st = sim.run()
+    _say(f"start: transient to t = {st['final_t']:.6g} min ({'steady' if sim.steady else 'not steady'}), "
+         f"v_b = {st['final_v_b']:+.6e} um/min, {st['steps']} steps")
+    return sim.model, sim.X
+
+
+def _eig_text(p):
+    if p.stable is None:
+        return "stability not computed (needs one rank)"
+    e = ", ".join(f"{z.real:+.3e}{z.imag:+.3e}i" for z in p.eigs[:3])
+    return f"{'stable' if p.stable else 'UNSTABLE'}; leading eigenvalues [1/min]: {e}"
+
+
+def solve_steady(P, argv):
+    t0 = time.perf_counter()
+    m, X = start_state(P)
+    sm, Xs = steady_model_from(m, X)
+    S = SteadySolver(sm)
+    p = S.solve(Xs)
+    if sm.size == 1:
+        S.classify(p)
+    g = sm._globals(p.X)
+    out = P.output or os.path.join("runs", f"steady_{P.model}.h5")
+    Xt = m.createGlobalVec()
+    m.copy_state_from(sm, p.X, Xt)
+    _write_state(m, Xt, out, P, argv)
+    _say(f"steady state: v_b = {p.v_b:+.9e} um/min after {p.newton_its} Newton iterations"
+         + "".join(f", {k} = {v:.3e}" for k, v in g.items() if k.startswith("q_")))
+    _say("  " + _eig_text(p))
+    _say(f"  indicators: " + ", ".join(f"{k} = {v:.4g}" for k, v in sm.indicators(p.X).items()))
+    _say(f"  written: {out}  [{time.perf_counter() - t0:.1f} s]")
+    return p
+
+
+def _write_state(m, X, path, P, argv):
+    from .output import RunWriter
+    data = m.gather(X)
+    if m.rank == 0:
+        w = RunWriter(path, m, run_attributes(P, argv), ())
+        f, g = data
+        w.write(0.0, f, g, m.diagnostics(f, g))
+        w.finish({})
+        w.close()
+
+
+def continue_branch(P, argv):
+    name = P.cont_param
+    p = prm.PARAM_BY_NAME.get(name)
+    if p is None or p.kind != "real" or p.group != "model":
+        raise prm.ParamError(f"-cell_cont_param '{name}': not a real model parameter (see petsccell -help)")
+    if "cont_to" not in P.explicit:
+        raise prm.ParamError("continue needs -cell_cont_to VALUE (the end of the parameter range)")
+    if P.cont_log and (P.cont_to <= 0 or getattr(P, name) <= 0):
+        raise prm.ParamError("-cell_cont_log needs positive parameter values")
+    t0 = time.perf_counter()
+    m, X = start_state(P)
+    sm, Xs = steady_model_from(m, X)
+    S = SteadySolver(sm, param=name, log=P.cont_log)
+    start = S.solve(Xs)
+    stab = P.cont_stability and sm.size == 1
+    _say(f"branch in {name} from {getattr(P, name):g} to {P.cont_to:g}"
+         f"{' (log10)' if P.cont_log else ''}: start v_b = {start.v_b:+.6e} um/min")
+
+    def monitor(q):
+        _say(f"  {name} = {q.lam:12.6g}  v_b = {q.v_b:+.6e}  Newton {q.newton_its}"
+             + (f"  {'stable' if q.stable else 'unstable'} ({q.eigs[0].real:+.2e}/min)" if q.stable is not None
+                else "") + ("  FOLD" if q.fold else ""))
+
+    pts = S.arclength(start.X, P.cont_to, ds=P.cont_ds, ds_max=P.cont_ds_max, max_points=P.cont_points,
+                      stability=stab, monitor=monitor)
+    stem = P.cont_out or os.path.join("runs", f"cont_{name}")
+    if PETSc.COMM_WORLD.getRank() == 0:
+        write_branch(stem, name, pts, S.folds, argv)
+    wall = time.perf_counter() - t0
+    for f in S.folds:
+        _say(f"fold at {name} = {f['lam']:.6g}, v_b = {f['v_b']:+.6e} um/min")
+    _say(f"{len(pts)} points, {S.counters['newton']} Newton iterations, {wall:.1f} s; written {stem}.csv/.h5/.png")
+    return pts, S.folds
+
+
+def write_branch(stem, name, pts, folds, argv):
+    os.makedirs(os.path.dirname(os.path.abspath(stem)), exist_ok=True)
+    keys = sorted({k for q in pts for k in q.indicators})
+    cols = [name, "v_b", "stable", "eig_re", "eig_im", "fold", "newton_its"] + keys
+    rows = []
+    for q in pts:
+        e = q.eigs[0] if len(q.eigs) else complex(np.nan, np.nan)
+        rows.append([q.lam, q.v_b, "" if q.stable is None else int(q.stable), e.real, e.imag, int(q.fold),
+                     q.newton_its] + [q.indicators.get(k, np.nan) for k in keys])
+    with open(stem + ".csv", "w", newline="") as fh:
+        w = csv.writer(fh)
+        w.writerow(cols)
+        w.writerows(rows)
+    import h5py
+    with h5py.File(stem + ".h5", "w") as f:
+        for j, c in enumerate(cols):
+            f.create_dataset(c, data=np.array([np.nan if r[j] == "" else float(r[j]) for r in rows]))
+        f.create_dataset("folds/" + name, data=np.array([fo["lam"] for fo in folds]))
+        f.create_dataset("folds/v_b", data=np.array([fo["v_b"] for fo in folds]))
+        f.attrs["command_line"] = " ".join(argv)
+    plot_branch(stem + ".png", name, pts, folds)
+
+
+def plot_branch(png, name, pts, folds, ax=None, label=None, color="k"):
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    own = ax is None
+    if own:
+        fig, ax = plt.subplots(figsize=(6.5, 4.2))
+    lam = np.array([q.lam for q in pts])
+    vb = np.array([q.v_b for q in pts])
+    st = np.array([q.stable for q in pts], dtype=object)
+    for i in range(len(pts) - 1):
+        ls = "-" if st[i] is not False and st[i + 1] is not False else "--"
+        ax.plot(lam[i:i + 2], vb[i:i + 2], ls, color=color, label=label if i == 0 else None)
+    for f in folds:
+        ax.plot(f["lam"], f["v_b"], "rx", ms=9)
+    if lam.min() > 0 and lam.max() / lam.min() > 50:
+        ax.set_xscale("log")
+    ax.set_xlabel(name)
+    ax.set_ylabel("v_b [um/min]")
+    ax.axhline(0, color="0.8", lw=0.7)
+    if own:
+        ax.set_title("steady states (solid: stable, dashed: unstable, x: fold)", fontsize=9)
+        fig.tight_layout()
+        fig.savefig(png, dpi=110)
+        plt.close(fig)

@@ -1,0 +1,214 @@
+"""`petsccell sweep`: one parameter over a list of values, in parallel over rank groups.
+
+    mpiexec -n 2 petsccell sweep -options_file options/simplified.opts \\
+        -cell_sweep Adh0 -cell_sweep_values 0.01,0.2,1,3,5,10,20
+
+COMM_WORLD is split into groups (one per rank by default, ``-cell_sweep_groups``); point i
+is solved by group i mod G on its sub-communicator.  Each point is a transient run to the
+steady criterion (defaults for sweeps: -cell_steady_tol 1e-8, -cell_t_final 20000 unless
+given), optionally polished by a direct steady (travelling-wave) solve with its leading
+eigenvalues (``-cell_sweep_polish``, one-rank groups).  The group's first rank writes each
+point's result atomically to <out>/points/<i>.json as soon as it is done, so a killed
+sweep loses at most the points in progress, and a restarted one skips the points already
+there.  Rank 0 then writes <out>/sweep.csv, <out>/sweep.h5 and <out>/sweep.png.
+"""
+from __future__ import annotations
+
+import csv
+import json
+import math
+import os
+import time
+
+import numpy as np
+from petsc4py import PETSc
+
+from . import params as prm
+
+COLUMNS = ["index", "value", "status", "v_b", "v_b_direct", "steady", "t_end", "Fc_rear", "Fc_tip",
+           "csa_rear", "csa_tip", "eig_re", "eig_im", "stable", "steps", "newton_its", "wall", "message"]
+
+
+def sweep_values(P):
+    """The values of the swept parameter from -cell_sweep_values or -cell_sweep_range."""
+    if not P.sweep:
+        raise prm.ParamError("sweep needs -cell_sweep NAME (a -cell_ parameter, e.g. Adh0)")
+    p = prm.PARAM_BY_NAME.get(P.sweep)
+    if p is None or p.kind != "real" or p.group != "model":
+        raise prm.ParamError(f"-cell_sweep {P.sweep}: not a real model parameter (see petsccell -help)")
+    if bool(P.sweep_values) == bool(P.sweep_range):
+        raise prm.ParamError("give exactly one of -cell_sweep_values v1,v2,... and -cell_sweep_range a:b:n[:log]")
+    try:
+        if P.sweep_values:
+            vals = [float(x) for x in P.sweep_values.split(",") if x.strip()]
+        else:
+            parts = P.sweep_range.split(":")
+            a, b, n = float(parts[0]), float(parts[1]), int(parts[2])
+            log = len(parts) > 3 and parts[3] == "log"
+            if n < 1 or (log and (a <= 0 or b <= 0)):
+                raise ValueError
+            vals = list(np.logspace(math.log10(a), math.log10(b), n) if log else np.linspace(a, b, n))
+    except (ValueError, IndexError):
+        raise prm.ParamError(f"cannot read the sweep values '{P.sweep_values or P.sweep_range}'") from None
+    if not vals:
+        raise prm.ParamError("the sweep has no values")
+    for v in vals:                       # validate each value with the parameter's bounds
+        prm.with_values(P, **{P.sweep: v})
+    return vals
+
+
+def _point_params(P, value):
+    extra = {P.sweep: value, "progress": 0.0, "output": "", "plot": False}
+    if "steady_tol" not in P.explicit:
+        extra["steady_tol"] = 1e-8
+    if "t_final" not in P.explicit:
+        extra["t_final"] = 20000.0
+    return prm.with_values(P, **extra)
+
+
+def solve_point(P, index, value, comm, save_path=None):
+    """One point: transient to the steady criterion, then (optionally) the direct steady
+    solve and its eigenvalues.  Returns the result row (a dict); never raises for a failed
+    point (status 'failed' with the message)."""
+    from .continuation import ContinuationError, SteadySolver, steady_model_from
+    from .run import Simulation, SimulationError
+    t0 = time.perf_counter()
+    row = {k: None for k in COLUMNS}
+    row.update(index=index, value=value, status="ok", message="")
+    try:
+        Q = _point_params(P, value)
+        sim = Simulation(Q, comm=comm, output=save_path)
+        st = sim.run()
+        X = sim.X
+        row.update(v_b=st["final_v_b"], steady=bool(sim.steady), t_end=st["final_t"], steps=st["steps"],
+                   newton_its=st["newton_its"])
+        row.update(sim.model.indicators(X))
+        if P.sweep_polish:
+            try:
+                sm, Xs = steady_model_from(sim.model, X)
+                S = SteadySolver(sm)
+                pt = S.solve(Xs)
+                row["v_b_direct"] = pt.v_b
+                row.update(sm.indicators(pt.X))
+                if comm.getSize() == 1:
+                    S.classify(pt)
+                    if len(pt.eigs):
+                        row.update(eig_re=float(pt.eigs[0].real), eig_im=float(pt.eigs[0].imag),
+                                   stable=bool(pt.stable))
+            except ContinuationError as e:
+                row["message"] = f"direct solve failed: {e}"
+    except (SimulationError, ValueError, PETSc.Error, prm.ParamError) as e:
+        row.update(status="failed", message=str(e).splitlines()[0][:300] if str(e) else type(e).__name__)
+    row["wall"] = time.perf_counter() - t0
+    return row
+
+
+def _point_file(out, i):
+    return os.path.join(out, "points", f"{i:04d}.json")
+
+
+def run_sweep(P, argv, log=print):
+    """The sweep driver (collective over COMM_WORLD).  Returns the merged rows on rank 0."""
+    world = PETSc.COMM_WORLD
+    mpi = world.tompi4py()
+    values = sweep_values(P)
+    out = P.sweep_out or os.path.join("runs", f"sweep_{P.sweep}")
+    ng = P.sweep_groups or world.getSize()
+    ng = max(1, min(ng, world.getSize(), len(values)))
+    color = world.getRank() % ng
+    sub = mpi.Split(color, world.getRank())
+    comm = PETSc.Comm(sub)
+    if world.getRank() == 0:
+        os.makedirs(os.path.join(out, "points"), exist_ok=True)
+        with open(os.path.join(out, "sweep.json"), "w") as fh:
+            json.dump({"param": P.sweep, "values": values, "command_line": " ".join(argv)}, fh, indent=1)
+        done = sum(os.path.exists(_point_file(out, i)) for i in range(len(values)))
+        log(f"petsccell sweep {P.sweep}: {len(values)} points on {ng} group(s) of ranks, {done} already done; "
+            f"results in {out}/")
+    mpi.Barrier()
+    for i, val in enumerate(values):
+        if i % ng != color or os.path.exists(_point_file(out, i)):
+            continue
+        save = os.path.join(out, "points", f"{i:04d}.h5") if P.sweep_save else None
+        row = solve_point(P, i, val, comm, save)
+        if sub.Get_rank() == 0:
+            tmp = _point_file(out, i) + ".part"
+            with open(tmp, "w") as fh:
+                json.dump(row, fh)
+            os.replace(tmp, _point_file(out, i))
+            msg = (f"v_b = {row['v_b']:+.6e} um/min" + (" (steady)" if row["steady"] else " (not steady)")
+                   if row["status"] == "ok" else f"FAILED: {row['message']}")
+            print(f"  [group {color}] point {i + 1}/{len(values)}: {P.sweep} = {val:.6g}: {msg}  "
+                  f"[{row['wall']:.1f} s]", flush=True)
+    mpi.Barrier()
+    sub.Free()
+    rows = None
+    if world.getRank() == 0:
+        rows = []
+        for i in range(len(values)):
+            with open(_point_file(out, i)) as fh:
+                rows.append(json.load(fh))
+        write_tables(out, P, rows, argv)
+    return rows
+
+
+def write_tables(out, P, rows, argv):
+    with open(os.path.join(out, "sweep.csv"), "w", newline="") as fh:
+        w = csv.DictWriter(fh, fieldnames=[c if c != "value" else P.sweep for c in COLUMNS])
+        w.writeheader()
+        for r in rows:
+            w.writerow({(k if k != "value" else P.sweep): r.get(k) for k in COLUMNS})
+    import h5py
+    with h5py.File(os.path.join(out, "sweep.h5"), "w") as f:
+        for k in COLUMNS:
+            col = [r.get(k) for r in rows]
+            if k in ("status", "message"):
+                f.create_dataset(k, data=np.array([str(c) for c in col], dtype=h5py.string_dtype()))
+            else:
+                f.create_dataset(P.sweep if k == "value" else k,
+                                 data=np.array([np.nan if c is None else float(c) for c in col]))
+        f.attrs["param"] = P.sweep
+        f.attrs["command_line"] = " ".join(argv)
+        for k, v in P.readings.items():
+            f.attrs[f"reading:{k}"] = v
+    plot_sweep(os.path.join(out, "sweep.png"), P.sweep, rows)
+
+
+def plot_sweep(png, name, rows):
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    ok = [r for r in rows if r["status"] == "ok"]
+    if not ok:
+        return
+    x = np.array([r["value"] for r in ok])
+    vb = np.array([r["v_b_direct"] if r["v_b_direct"] is not None else r["v_b"] for r in ok])
+    st = [r["stable"] for r in ok]
+    fig, ax = plt.subplots(1, 2, figsize=(11, 4))
+    logx = x.min() > 0 and x.max() / x.min() > 50
+    a = ax[0]
+    a.plot(x, np.abs(vb), "k-")
+    for xi, vi, s in zip(x, np.abs(vb), st):
+        a.plot(xi, vi, "o", color="k" if s is not False else "r", mfc="k" if s else "w")
+    a.set_xlabel(name)
+    a.set_ylabel("|v_b| [um/min]")
+    a.set_title("migration speed (open/red: unstable or unknown)", fontsize=9)
+    a = ax[1]
+    a.plot(x, [r["Fc_rear"] for r in ok], "k-", lw=2, label="|F_c| rear")
+    a.plot(x, [r["Fc_tip"] for r in ok], "k-", lw=0.8, label="|F_c| tip")
+    a.set_ylabel("|F_c| [Pa um]")
+    b = a.twinx()
+    b.plot(x, [r["csa_rear"] for r in ok], "b--", lw=2, label="c_sa rear")
+    b.plot(x, [r["csa_tip"] for r in ok], "b--", lw=0.8, label="c_sa tip")
+    b.set_ylabel("c_sa [1/um^2]", color="b")
+    h1, l1 = a.get_legend_handles_labels()
+    h2, l2 = b.get_legend_handles_labels()
+    a.legend(h1 + h2, l1 + l2, fontsize=8)
+    a.set_xlabel(name)
+    a.set_title("indicators (Fig. CurvesFcsa)", fontsize=9)
+    if logx:
+        ax[0].set_xscale("log")
+        ax[1].set_xscale("log")
+    fig.tight_layout()
+    fig.savefig(png, dpi=110)
+    plt.close(fig)
