@@ -55,7 +55,7 @@ def start_state(P):
 
 def _eig_text(p):
     if p.stable is None:
-        return "stability not computed (needs one rank)"
+        return "stability not computed"
     e = ", ".join(f"{z.real:+.3e}{z.imag:+.3e}i" for z in p.eigs[:3])
     return f"{'stable' if p.stable else 'UNSTABLE'}; leading eigenvalues [1/min]: {e}"
 
@@ -66,8 +66,7 @@ def solve_steady(P, argv):
     sm, Xs = steady_model_from(m, X)
     S = SteadySolver(sm)
     p = S.solve(Xs)
-    if sm.size == 1:
-        S.classify(p)
+    S.classify(p)
     g = sm._globals(p.X)
     out = P.output or os.path.join("runs", f"steady_{P.model}.h5")
     Xt = m.createGlobalVec()
@@ -106,7 +105,7 @@ def continue_branch(P, argv):
     sm, Xs = steady_model_from(m, X)
     S = SteadySolver(sm, param=name, log=P.cont_log)
     start = S.solve(Xs)
-    stab = P.cont_stability and sm.size == 1
+    stab = P.cont_stability
     _say(f"branch in {name} from {getattr(P, name):g} to {P.cont_to:g}"
          f"{' (log10)' if P.cont_log else ''}: start v_b = {start.v_b:+.6e} um/min")
 

@@ -357,19 +357,18 @@ class SteadySolver:
 
     # -------------------------------------------------------------- stability ----
     def classify(self, p, transient_model=None, k=6):
-        """Leading eigenvalues of the linearized DAE at p (dense, one rank): growth rates
-        of the dynamics (the transient model, without multipliers).  A zero eigenvalue
-        of a conserved quantity's neutral mode is excluded."""
-        from .stability import leading_eigenvalues
-        if self.m.size != 1:
-            return p
+        """Leading eigenvalues of the linearized DAE at p (shift-invert Arnoldi,
+        ``stability.rightmost_eigenvalues``): growth rates of the dynamics (the transient
+        model, without multipliers).  A zero eigenvalue of a conserved quantity's neutral
+        mode is excluded."""
+        from .stability import rightmost_eigenvalues
         tm = transient_model or self._transient_model()
         Xt = tm.createGlobalVec()
         tm.copy_state_from(self.m, p.X, Xt)
         tm.P = self.m.P
         if self.param and np.isfinite(p.lam):      # the parameter of the point, not the current one
             tm.set_param(self.param, p.lam)
-        lam = leading_eigenvalues(tm, Xt, k=k + len(self.m.conserved))
+        lam = rightmost_eigenvalues(tm, Xt, k=k + len(self.m.conserved))
         if self.m.conserved:      # drop the neutral modes of the conserved quantities
             keep = np.ones(len(lam), dtype=bool)
             for _ in self.m.conserved:

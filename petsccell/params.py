@@ -238,7 +238,7 @@ PARAMS = [
     Param("cont_ds", 0.05, "1", "initial arclength step (scaled norm)", bounds="pos", group="continuation"),
     Param("cont_ds_max", 0.5, "1", "largest arclength step", bounds="pos", group="continuation"),
     Param("cont_points", 200, "", "largest number of points", kind="int", bounds="int>=2", group="continuation"),
-    Param("cont_stability", True, "", "leading eigenvalues at each point (dense, one rank)", kind="bool",
+    Param("cont_stability", True, "", "leading eigenvalues at each point (shift-invert Arnoldi)", kind="bool",
           group="continuation"),
     Param("cont_out", "", "", "output stem (default runs/cont_<param>)", kind="str", group="continuation"),
 ]

@@ -134,3 +134,69 @@ def dispersion_simplified(P, theta, c_sa, k):
 
 __all__ = ["leading_eigenvalues", "reduced_operator", "index_sets", "homogeneous_state",
            "dispersion_simplified"]
+
+
+def rightmost_eigenvalues(model, X, k=6, sigma=0.05, m=60, t=0.0, seed=0):
+    """The eigenvalues of the pencil  lambda J_U' x = -J_U x  nearest the shift ``sigma``
+    [1/min] (by default just right of the growth rates of interest, so these are the
+    rightmost ones), by shift-invert Arnoldi with the sparse LU of J_U + sigma J_U':
+
+        (J_U + sigma J_U')^{-1} J_U' x = nu x,   lambda = sigma - 1/nu,
+
+    the algebraic (infinite) eigenvalues map to nu = 0.  Works on any number of ranks
+    (PETSc vectors, redundant LU in parallel); m Krylov vectors.  Returns the k values of
+    largest real part (largest first)."""
+    from petsc4py import PETSc
+    Xd = X.duplicate()
+    Xd.set(0.0)
+    J0 = model.matrix().duplicate()
+    J1 = model.matrix().duplicate()
+    Js = model.matrix().duplicate()
+    model.eval_jacobian(t, X, Xd, 0.0, J0)
+    model.eval_jacobian(t, X, Xd, 1.0, J1)
+    model.eval_jacobian(t, X, Xd, sigma, Js)
+    ksp = PETSc.KSP().create(comm=model.comm)
+    ksp.setOptionsPrefix("eig_")
+    ksp.setType(PETSc.KSP.Type.PREONLY)
+    ksp.getPC().setType(PETSc.PC.Type.LU if model.size == 1 else PETSc.PC.Type.REDUNDANT)
+    ksp.setOperators(Js)
+    ksp.setFromOptions()
+    n = X.getSize()
+    m = min(m, n - 1)
+    V = [X.duplicate() for _ in range(m + 1)]
+    H = np.zeros((m + 1, m))
+    rnd = PETSc.Random().create(comm=model.comm)
+    rnd.setSeed(seed + 12345)
+    V[0].setRandom(rnd)
+    w, t1, t2 = X.duplicate(), X.duplicate(), X.duplicate()
+
+    def apply_B(x, out):                 # out = (J1 - J0) x
+        J1.mult(x, t1)
+        J0.mult(x, t2)
+        t1.axpy(-1.0, t2)
+        t1.copy(out)
+
+    # start in the range of T (removes the components along the infinite eigenvectors)
+    apply_B(V[0], w)
+    ksp.solve(w, V[0])
+    V[0].scale(1.0 / V[0].norm())
+    kk = m
+    for j in range(m):
+        apply_B(V[j], w)
+        ksp.solve(w, V[j + 1])
+        for _ in range(2):               # classical Gram-Schmidt, twice
+            for i in range(j + 1):
+                hij = V[j + 1].dot(V[i])
+                H[i, j] += hij
+                V[j + 1].axpy(-hij, V[i])
+        H[j + 1, j] = V[j + 1].norm()
+        if H[j + 1, j] < 1e-14 * max(1.0, abs(H[: j + 1, j]).max()):
+            kk = j + 1
+            break
+        V[j + 1].scale(1.0 / H[j + 1, j])
+    nu = np.linalg.eigvals(H[:kk, :kk])
+    nu = nu[np.abs(nu) > 1e-12 * max(np.abs(nu).max(), 1e-300)]
+    lam = sigma - 1.0 / nu
+    for obj in V + [w, t1, t2, J0, J1, Js, Xd, ksp, rnd]:
+        obj.destroy()
+    return lam[np.argsort(-lam.real)][:k]

@@ -7,7 +7,7 @@ COMM_WORLD is split into groups (one per rank by default, ``-cell_sweep_groups``
 is solved by group i mod G on its sub-communicator.  Each point is a transient run to the
 steady criterion (defaults for sweeps: -cell_steady_tol 1e-8, -cell_t_final 20000 unless
 given), optionally polished by a direct steady (travelling-wave) solve with its leading
-eigenvalues (``-cell_sweep_polish``, one-rank groups).  The group's first rank writes each
+eigenvalues (``-cell_sweep_polish``).  The group's first rank writes each
 point's result atomically to <out>/points/<i>.json as soon as it is done, so a killed
 sweep loses at most the points in progress, and a restarted one skips the points already
 there.  Rank 0 then writes <out>/sweep.csv, <out>/sweep.h5 and <out>/sweep.png.
@@ -90,11 +90,10 @@ def solve_point(P, index, value, comm, save_path=None):
                 pt = S.solve(Xs)
                 row["v_b_direct"] = pt.v_b
                 row.update(sm.indicators(pt.X))
-                if comm.getSize() == 1:
-                    S.classify(pt)
-                    if len(pt.eigs):
-                        row.update(eig_re=float(pt.eigs[0].real), eig_im=float(pt.eigs[0].imag),
-                                   stable=bool(pt.stable))
+                S.classify(pt)
+                if len(pt.eigs):
+                    row.update(eig_re=float(pt.eigs[0].real), eig_im=float(pt.eigs[0].imag),
+                               stable=bool(pt.stable))
             except ContinuationError as e:
                 row["message"] = f"direct solve failed: {e}"
     except (SimulationError, ValueError, PETSc.Error, prm.ParamError) as e:

@@ -114,3 +114,16 @@ def test_full_model_steady_symmetric_state_with_myosin_multiplier():
     pts = S.natural(p.X, [3.0, 3.3])
     assert abs(pts[-1].v_b) < 1e-10
     assert sm.conserved_totals(pts[-1].X)["myosin"] == pytest.approx(M0, rel=1e-12)
+
+
+@pytest.mark.parametrize("vals", [
+    {"N": 100, "t_final": 20000.0, "steady_tol": 1e-8, "output_dt": 500.0},
+    {"model": "full", "N": 40, "t_final": 300.0, "output_dt": 50.0, "perturb_amp": 0.0, "perturb_sym": 0.1,
+     "mu": 2.5},
+])
+def test_arnoldi_eigenvalues_match_dense(vals):
+    from petsccell.stability import leading_eigenvalues, rightmost_eigenvalues
+    s = simulate(vals)
+    d = leading_eigenvalues(s.model, s.X, k=5)
+    r = rightmost_eigenvalues(s.model, s.X, k=5)
+    np.testing.assert_allclose(np.sort_complex(r), np.sort_complex(d), rtol=1e-6, atol=1e-10)
