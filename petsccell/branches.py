@@ -98,7 +98,7 @@ def continue_branch(P, argv):
         raise prm.ParamError(f"-cell_cont_param '{name}': not a real model parameter (see petsccell -help)")
     if "cont_to" not in P.explicit:
         raise prm.ParamError("continue needs -cell_cont_to VALUE (the end of the parameter range)")
-    if P.cont_log and (P.cont_to <= 0 or getattr(P, name) <= 0):
+    if P.cont_log and (P.cont_to <= 0 or prm.input_value(P, name) <= 0):
         raise prm.ParamError("-cell_cont_log needs positive parameter values")
     t0 = time.perf_counter()
     m, X = start_state(P)
@@ -106,7 +106,7 @@ def continue_branch(P, argv):
     S = SteadySolver(sm, param=name, log=P.cont_log)
     start = S.solve(Xs)
     stab = P.cont_stability
-    _say(f"branch in {name} from {getattr(P, name):g} to {P.cont_to:g}"
+    _say(f"branch in {name} from {prm.input_value(P, name):g} to {P.cont_to:g}"
          f"{' (log10)' if P.cont_log else ''}: start v_b = {start.v_b:+.6e} um/min")
 
     def monitor(q):

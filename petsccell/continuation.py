@@ -37,6 +37,7 @@ class Point:
     tangent_l: float = float("nan")
     eigs: np.ndarray = field(default_factory=lambda: np.zeros(0))
     stable: object = None       # True / False / None (not computed)
+    parity: object = None       # ('odd'|'even', ratio) of the leading mode
     fold: bool = False
     indicators: dict = field(default_factory=dict)
 
@@ -78,6 +79,10 @@ class SteadySolver:
         self.m.set_param(self.param, float(lam))
 
     def param_value(self):
+        """The parameter as given (``params.input_value``: before the stress-scale reading)."""
+        from .params import input_value
+        if hasattr(self.m.P, "_inputs"):
+            return input_value(self.m.P, self.param)
         return float(getattr(self.m.P, self.param))
 
     # ---------------------------------------------------------------- pieces ----
@@ -368,16 +373,21 @@ class SteadySolver:
         tm.P = self.m.P
         if self.param and np.isfinite(p.lam):      # the parameter of the point, not the current one
             tm.set_param(self.param, p.lam)
-        lam = rightmost_eigenvalues(tm, Xt, k=k + len(self.m.conserved))
-        if self.m.conserved:      # drop the neutral modes of the conserved quantities
-            keep = np.ones(len(lam), dtype=bool)
-            for _ in self.m.conserved:
-                i = int(np.argmin(np.abs(lam) + (~keep) * 1e300))
-                if abs(lam[i]) < 1e-7:
-                    keep[i] = False
-            lam = lam[keep]
-        p.eigs = lam[:k]
+        lam, vecs = rightmost_eigenvalues(tm, Xt, k=k + len(self.m.conserved), vectors=True)
+        keep = np.ones(len(lam), dtype=bool)
+        for _ in self.m.conserved:     # drop the neutral modes of the conserved quantities
+            i = int(np.argmin(np.abs(lam) + (~keep) * 1e300))
+            if abs(lam[i]) < 1e-7:
+                keep[i] = False
+        idx = np.flatnonzero(keep)[:k]
+        p.eigs = lam[idx]
         p.stable = bool(np.all(p.eigs.real < 0)) if len(p.eigs) else None
+        if len(idx) and hasattr(tm, "x_cells"):
+            from .stability import mode_parity
+            p.parity = mode_parity(tm, vecs[idx[0]][0])
+        for re, im in vecs:
+            re.destroy()
+            im.destroy()
         Xt.destroy()
         return p
 

@@ -335,6 +335,15 @@ def with_values(P: Params, **values) -> Params:
     return build(dict(vals, **values), dict(rd))
 
 
+def input_value(P: Params, name: str):
+    """The value of parameter ``name`` as given (before a reading such as the stress scale
+    rescaled it): what ``with_values`` takes."""
+    vals, _ = P._inputs
+    if name in vals:
+        return float(vals[name])
+    return float(default_value(PARAM_BY_NAME[name], P.readings))
+
+
 def derive(P: Params) -> Params:
     """Derived rates and coefficients: computed here and only here."""
     P.theta_opt = P.a_opt / P.a_max                      # optimal volume fraction

@@ -136,7 +136,7 @@ __all__ = ["leading_eigenvalues", "reduced_operator", "index_sets", "homogeneous
            "dispersion_simplified"]
 
 
-def rightmost_eigenvalues(model, X, k=6, sigma=0.05, m=60, t=0.0, seed=0):
+def rightmost_eigenvalues(model, X, k=6, sigma=0.05, m=60, t=0.0, seed=0, vectors=False):
     """The eigenvalues of the pencil  lambda J_U' x = -J_U x  nearest the shift ``sigma``
     [1/min] (by default just right of the growth rates of interest, so these are the
     rightmost ones), by shift-invert Arnoldi with the sparse LU of J_U + sigma J_U':
@@ -194,9 +194,38 @@ def rightmost_eigenvalues(model, X, k=6, sigma=0.05, m=60, t=0.0, seed=0):
             kk = j + 1
             break
         V[j + 1].scale(1.0 / H[j + 1, j])
-    nu = np.linalg.eigvals(H[:kk, :kk])
-    nu = nu[np.abs(nu) > 1e-12 * max(np.abs(nu).max(), 1e-300)]
+    nu, Y = np.linalg.eig(H[:kk, :kk])
+    keep = np.abs(nu) > 1e-12 * max(np.abs(nu).max(), 1e-300)
+    nu, Y = nu[keep], Y[:, keep]
     lam = sigma - 1.0 / nu
+    order = np.argsort(-lam.real)[:k]
+    out = lam[order]
+    vecs = None
+    if vectors:                        # Ritz vectors (real and imaginary parts) as PETSc Vecs
+        vecs = []
+        for c in order:
+            re, im = X.duplicate(), X.duplicate()
+            re.set(0.0)
+            im.set(0.0)
+            for i in range(kk):
+                re.axpy(Y[i, c].real, V[i])
+                im.axpy(Y[i, c].imag, V[i])
+            vecs.append((re, im))
     for obj in V + [w, t1, t2, J0, J1, Js, Xd, ksp, rnd]:
         obj.destroy()
-    return lam[np.argsort(-lam.real)][:k]
+    return (out, vecs) if vectors else out
+
+
+def mode_parity(model, vec, field="theta"):
+    """'odd' or 'even' under the mirror y -> L - y of a (real) mode of a 1-D fragment
+    model, from its ``field`` component on the cells, with the ratio of the smaller to the
+    larger of ||f -+ f(L - y)||.  Odd modes move the fragment (they carry v_b)."""
+    data = model.gather(vec)
+    if data is None:
+        out = None
+    else:
+        f = data[0][field][:-1]
+        r = f[::-1]
+        a, b = np.linalg.norm(f - r), np.linalg.norm(f + r)   # a small: even, b small: odd
+        out = ("even", a / max(b, 1e-300)) if a < b else ("odd", b / max(a, 1e-300))
+    return model.mpi.bcast(out, root=0) if model.size > 1 else out

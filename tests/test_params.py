@@ -87,3 +87,11 @@ def test_help_lists_every_option_with_unit_and_default():
         assert f"-cell_{params.reading_option(r)}" in txt
         for ch in r.choices:
             assert ch in txt
+
+
+def test_input_value_is_before_the_stress_scale():
+    P = params.build({"model": "full", "mu": 2.5}, {"stress_scale": "x400_internal"})
+    assert P.mu == 1000.0 and params.input_value(P, "mu") == 2.5
+    Q = params.with_values(P, mu=params.input_value(P, "mu"))
+    assert Q.mu == P.mu                                   # round trip, not scaled twice
+    assert params.input_value(P, "Adh0") == 3.0
