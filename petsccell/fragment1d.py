@@ -158,8 +158,10 @@ class Fragment1D(StencilDAE):
         P = self.P
         th = U.C("theta")
         a = P.a_max * th
-        F_c = P.Phi0 * th * vc_cell
         cf, ca, cs, csa = U.C("c_f"), U.C("c_a"), U.C("c_s"), U.C("c_sa")
+        F_c = P.Phi0 * th * vc_cell                      # load per FA site [Pa um]
+        if P.readings["bell_force"] == "traction":        # reading: the traction density [Pa/um]
+            F_c = F_c * csa
         (Kf, Ka, Ks, Ksa), dK = laws.integrin_kinetics(ad.value(cf), ad.value(ca), ad.value(cs),
                                                        ad.value(csa), ad.value(a), ad.value(F_c), P)
         args = (cf, ca, cs, csa, a, F_c)

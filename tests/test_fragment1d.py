@@ -11,6 +11,7 @@ READINGS = [
     ({}, {"kappa": "table", "psi_scale": "table"}),
     ({"upwind_eps": 1e-3, "bell_eps": 1e-4, "Adh0": 0.2}, {"psi_form": "hill"}),
     ({"rho_beta": 2000.0, "rho_gamma": 500.0}, {}),          # Bell factors active
+    ({}, {"bell_force": "traction"}),
 ]
 
 

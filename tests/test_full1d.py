@@ -8,7 +8,7 @@ from helpers import model, random_state, rel_frob, simulate
 
 READINGS = [
     ({}, {}),
-    ({}, {"myosin": "star"}),
+    ({}, {"myosin": "star", "bell_force": "traction"}),
     ({}, {"tip_theta": "cell", "tip_resistance": "cell", "tip_law_theta": "inflow"}),
     ({}, {"stress_scale": "x400", "force_sign": "printed", "kappa": "table"}),
     ({"pulse_rate": 50.0, "pulse_start": -1.0, "stim_poly": 0.3, "rho_beta": 500.0}, {"stress_scale": "x400_internal"}),
