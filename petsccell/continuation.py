@@ -210,6 +210,7 @@ class SteadySolver:
         """Natural-parameter continuation through ``values`` (lambda), each solve started
         from the previous solution extrapolated linearly (secant predictor)."""
         pts, prev = [], None
+        X = X.copy()                     # the caller's vector is not modified
         for lam in values:
             self.set_param(lam)
             Y = X.copy()

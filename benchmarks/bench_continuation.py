@@ -1,0 +1,87 @@
+"""Continuation against transient sweeps: the time to a 40-point v_b(Adh0) curve.
+
+    .venv/bin/python benchmarks/bench_continuation.py [--N 200] [--points 40]
+
+Three ways to the same curve of the simplified model (default reading, Arp0 = 10,
+Adh0 in [0.01, 20], log-spaced):
+  1. `petsccell continue` (pseudo-arclength from the default steady state; every point
+     with its leading eigenvalues), both directions from Adh0 = 3;
+  2. `petsccell continue ... -cell_cont_stability 0` (the same without eigenvalues);
+  3. `mpiexec -n 2 petsccell sweep` with 40 values: each point a transient to the steady
+     criterion (1e-8/min) plus a direct solve (the way the paper did it, on both cores).
+Prints a table of wall times (whole commands, start-up included) and the agreement of the
+v_b values where the curves share points.
+"""
+from __future__ import annotations
+
+import argparse
+import csv
+import os
+import platform
+import subprocess
+import tempfile
+import time
+
+import numpy as np
+
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+CELL = os.path.join(ROOT, ".venv", "bin", "petsccell")
+MPI = ["mpiexec", "--allow-run-as-root", "-n", "2"]
+
+
+def timed(cmd):
+    t0 = time.time()
+    r = subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True)
+    if r.returncode:
+        raise SystemExit(f"failed: {' '.join(cmd)}\n{r.stderr}")
+    return time.time() - t0, r.stdout
+
+
+def main():
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--N", type=int, default=200)
+    ap.add_argument("--points", type=int, default=40)
+    a = ap.parse_args()
+    tmp = tempfile.mkdtemp()
+    base = ["-cell_N", str(a.N), "-cell_t_final", "20000", "-cell_steady_tol", "1e-8", "-cell_output_dt", "500"]
+    rows = []
+    curves = {}
+    for label, extra in (("continue (with eigenvalues)", []), ("continue (no eigenvalues)", ["-cell_cont_stability", "0"])):
+        wall, npts = 0.0, 0
+        pts = []
+        for end in ("0.01", "20"):
+            stem = os.path.join(tmp, f"c{len(rows)}_{end}")
+            w, out = timed([CELL, "continue", *base, "-cell_cont_param", "Adh0", "-cell_cont_to", end, "-cell_cont_log",
+                            "-cell_cont_ds", "0.15", "-cell_cont_ds_max", "0.3", "-cell_cont_out", stem, *extra])
+            wall += w
+            with open(stem + ".csv") as fh:
+                pts += [(float(r["Adh0"]), float(r["v_b"])) for r in csv.DictReader(fh)]
+        rows.append((label, len(pts), wall))
+        curves[label] = sorted(pts)
+    vals = ",".join(f"{v:.6g}" for v in np.logspace(-2, np.log10(20), a.points))
+    out = os.path.join(tmp, "sweep")
+    w, _ = timed([*MPI, CELL, "sweep", *base, "-cell_sweep", "Adh0", "-cell_sweep_values", vals, "-cell_sweep_out", out])
+    rows.append(("sweep: transients to steady + direct solve, 2 ranks", a.points, w))
+    with open(os.path.join(out, "sweep.csv")) as fh:
+        sw = [(float(r["Adh0"]), float(r["v_b_direct"] or "nan"), float(r["v_b"])) for r in csv.DictReader(fh)]
+    print(f"# continuation vs transient sweep — {time.strftime('%Y-%m-%d')} on {platform.node()} "
+          f"({os.cpu_count()} cores); command: .venv/bin/python benchmarks/bench_continuation.py --N {a.N} "
+          f"--points {a.points}\n")
+    print("| method | points | wall [s] | s / point |\n|---|---|---|---|")
+    for lab, n, wall in rows:
+        print(f"| {lab} | {n} | {wall:.1f} | {wall / n:.2f} |")
+    c = np.array(curves["continue (no eigenvalues)"])
+    o = np.argsort(c[:, 0])
+    diffs = []
+    for x, vd, vt in sw:
+        if np.isfinite(vd):
+            vi = np.interp(np.log(x), np.log(c[o, 0]), c[o, 1])
+            diffs.append(abs(vi - vd) / abs(vd))
+    print(f"\nsweep (direct solves) vs the continued curve (interpolated): median relative difference "
+          f"{np.median(diffs):.1e}, max {np.max(diffs):.1e} over {len(diffs)} points; "
+          f"transient end values differ from the direct solves by up to "
+          f"{max(abs(vt - vd) / abs(vd) for x, vd, vt in sw if np.isfinite(vd)):.1e} (relative)")
+
+
+if __name__ == "__main__":
+    main()

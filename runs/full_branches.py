@@ -1,0 +1,386 @@
+"""Branches of steady states of the full model (Sec. 4.2) and their stability.
+
+    .venv/bin/python runs/full_branches.py mu          # bifurcation diagram in mu (options/full.opts)
+    .venv/bin/python runs/full_branches.py readings    # pitchfork and fold in mu for every reading
+    .venv/bin/python runs/full_branches.py adh arp     # v_b(Adh0), v_b(Arp0) with stability (Figs. 10, 12)
+
+Start states come from transient runs (options/symmetric.opts: the resting state;
+options/polarized.opts: a migrating state) with the reading under study; the steady
+(travelling-wave) solve, pseudo-arclength continuation, fold location and the rightmost
+eigenvalues are petsccell.continuation.  Output: runs/full_branches/*.png, *.csv and a
+markdown report on stdout (collected in runs/full_branches.md by `make figures`).
+
+Terms: the *rest* branch is the symmetric state (v_b = 0); it loses stability to an odd
+(symmetry-breaking) mode at the pitchfork mu_c.  The *migrating* branch (v_b != 0) is
+continued towards the pitchfork; a fold mu_f beyond mu_c means a subcritical pitchfork:
+rest and migration are both stable for mu_c < mu < mu_f (bistability), separated by the
+unstable branch between mu_c and the fold -- the threshold of Fig. PolStab.
+"""
+from __future__ import annotations
+
+import argparse
+import csv
+import os
+import platform
+import subprocess
+import sys
+import time
+from concurrent.futures import ProcessPoolExecutor
+
+import numpy as np
+
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+sys.path.insert(0, ROOT)
+OUT = os.path.join(ROOT, "runs", "full_branches")
+CELL = os.path.join(ROOT, ".venv", "bin", "petsccell")
+
+READING_VARIANTS = [
+    ("petsccell default (full.opts)", []),
+    ("kappa table (0.5)", ["-cell_kappa_reading", "table"]),
+    ("pi0 table", ["-cell_pi0", "table"]),
+    ("stress_scale x400 (Phi0, varphi x 400 too)", ["-cell_stress_scale", "x400"]),
+    ("R_scale amax (no zero of R: not run)", None),
+    ("tip_law_theta inflow", ["-cell_tip_law_theta", "inflow"]),
+    ("tip_resistance cell", ["-cell_tip_resistance", "cell"]),
+    ("Bell on the traction", ["-cell_bell_force", "traction"]),
+    ("Bell rho x 100", ["-cell_rho_beta", "1170", "-cell_rho_gamma", "1170"]),
+    ("force sign as printed", ["-cell_force_sign", "printed"]),
+    ("Adh0 = 1", ["-cell_Adh0", "1"]),
+    ("Adh0 = 10", ["-cell_Adh0", "10"]),
+]
+
+
+def transient(tag, opts_file, extra, N):
+    """Run an options file with extra options to t_final; returns the HDF5 path."""
+    h5 = os.path.join(OUT, "starts", f"{tag}_{os.path.basename(opts_file)[:-5]}.h5")
+    os.makedirs(os.path.dirname(h5), exist_ok=True)
+    cmd = [CELL, "-options_file", opts_file, "-cell_N", str(N), "-cell_output", h5, "-cell_progress", "0",
+           "-cell_output_dt", "20", *extra]
+    r = subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True)
+    if r.returncode:
+        raise RuntimeError(f"{' '.join(cmd)}: {r.stderr.strip().splitlines()[-1] if r.stderr else r.returncode}")
+    return h5
+
+
+class _Opts:
+    """A stand-in for the PETSc options database holding the -cell_ options of an options
+    file plus extra tokens (so that one process can build several parameter sets)."""
+
+    def __init__(self, path, extra):
+        toks = []
+        for line in open(path):
+            line = line.split("#", 1)[0].strip()
+            toks += line.split()
+        toks += list(extra)
+        self.d, key = {}, None
+        for t in toks:
+            if t.startswith("-") and not _is_number(t):
+                key = t[1:]
+                self.d[key] = None
+            elif key is not None:
+                self.d[key] = t
+                key = None
+
+    def getAll(self):
+        return dict(self.d)
+
+    def getString(self, k, default=None):
+        return self.d.get(k, default)
+
+
+def _is_number(t):
+    try:
+        float(t)
+        return True
+    except ValueError:
+        return False
+
+
+def build_params(extra, N):
+    from petsccell import params
+    return params.from_options(_Opts(os.path.join(ROOT, "options", "full.opts"), ["-cell_N", str(N), *extra]))
+
+
+def solver_from(h5, extra, N, param="mu"):
+    """(SteadySolver, steady point) from the last record of a run file."""
+    import petsc4py
+    petsc4py.init([sys.argv[0]])
+    from petsc4py import PETSc
+    from petsccell.continuation import SteadySolver, steady_model_from
+    from petsccell.models import MODELS
+    from petsccell.output import read_state
+    P = build_params(extra, N)
+    m = MODELS[P.model](P, PETSc.COMM_SELF)
+    f, g = read_state(h5, m)
+    X = m.createGlobalVec()
+    m.scatter_from(f, g, X)
+    sm, Xs = steady_model_from(m, X)
+    S = SteadySolver(sm, param=param, log=True)
+    p = S.solve(Xs)
+    S.classify(p)
+    return S, p
+
+
+def rest_pitchfork(S, p, mus):
+    """Natural continuation of the rest branch over ``mus`` (from p); the pitchfork is
+    where the leading odd eigenvalue changes sign (secant on it).  Returns (points,
+    mu_c or None)."""
+    pts = S.natural(p.X, mus, stability=True)
+    lead = [q.eigs[0].real if q.parity and q.parity[0] == "odd" else -abs(q.eigs[0].real) for q in pts]
+    mu_c = None
+    for i in range(len(pts) - 1):
+        if lead[i] > 0 >= lead[i + 1] or lead[i] <= 0 < lead[i + 1]:
+            a, b = np.log10(pts[i].lam), np.log10(pts[i + 1].lam)
+            mu_c = 10 ** (a - lead[i] * (b - a) / (lead[i + 1] - lead[i]))
+            break
+    return pts, mu_c, lead
+
+
+def migrating_branch(S, p, mu_end, max_points=400):
+    pts = S.arclength(p.X, mu_end, ds=0.05, ds_max=0.3, max_points=max_points, stability=True,
+                      lam_min=0.2, lam_max=mu_end)
+    return pts, list(S.folds)
+
+
+def write_csv(path, pts, name="mu"):
+    with open(path, "w", newline="") as fh:
+        w = csv.writer(fh)
+        w.writerow([name, "v_b", "stable", "eig_re", "eig_im", "fold", "Fc_rear", "Fc_tip", "csa_rear", "csa_tip"])
+        for q in pts:
+            e = q.eigs[0] if len(q.eigs) else complex(np.nan, np.nan)
+            w.writerow([q.lam, q.v_b, q.stable, e.real, e.imag, int(q.fold)] +
+                       [q.indicators.get(k, np.nan) for k in ("Fc_rear", "Fc_tip", "csa_rear", "csa_tip")])
+
+
+# ----------------------------------------------------------------------------- mu ----
+def study_mu(N):
+    t0 = time.time()
+    rest_h5 = transient("default", "options/symmetric.opts", [], N)
+    mig_h5 = transient("default", "options/polarized.opts", [], N)
+    S, p = solver_from(rest_h5, [], N)
+    mus = list(np.round(np.logspace(np.log10(0.5), np.log10(12), 41), 6))
+    rest, mu_c, lead = rest_pitchfork(S, p, [m for m in mus if m >= 2.5])
+    rest_lo = S.natural(p.X, [m for m in mus if m <= 2.5][::-1], stability=True)
+    Sm, pm = solver_from(mig_h5, [], N)
+    up, folds_up = migrating_branch(Sm, pm, 12.0)
+    Sm2, pm2 = solver_from(mig_h5, [], N)
+    down = Sm2.arclength(pm2.X, 0.5, ds=0.05, ds_max=0.3, max_points=150, stability=True, lam_min=0.5,
+                         lam_max=12.0)
+    folds_down = list(Sm2.folds)
+    write_csv(os.path.join(OUT, "mu_rest.csv"), rest_lo[::-1] + rest)
+    write_csv(os.path.join(OUT, "mu_migrating.csv"), down[::-1] + up)
+    fig_mu(rest_lo[::-1] + rest, down[::-1] + up, folds_up, mu_c, os.path.join(OUT, "mu.png"))
+    print(f"\n## Bifurcation diagram in mu (N = {N}, options/full.opts; {time.time() - t0:.0f} s)\n")
+    print(f"- rest branch: pitchfork (odd mode) at **mu_c = {mu_c:.4f}** (input units; x400 -> "
+          f"{400 * mu_c:.0f} Pa min)" if mu_c else "- rest branch: no change of stability in the range")
+    fu = [f for f in folds_up if f["v_b"] > 0]
+    for f in folds_up:
+        print(f"- migrating branch (from the polarized state, towards larger mu): fold at mu = {f['lam']:.4f}, "
+              f"v_b = {f['v_b']:+.5f} um/min")
+    if mu_c and fu:
+        mf = max(f["lam"] for f in fu)
+        kind = "subcritical" if mf > mu_c else "supercritical"
+        print(f"- the pitchfork is **{kind}**: " + (f"rest and migration are both stable for "
+              f"{mu_c:.4f} < mu < {mf:.4f} (bistability window {100 * (mf / mu_c - 1):.1f} % wide)"
+              if mf > mu_c else "no bistability"))
+    print(f"- the folds met going down in mu (small zig-zags of the migrating branch): "
+          f"{[(round(f['lam'], 4), round(f['v_b'], 5)) for f in folds_down]}")
+    print("\n| mu | rest: leading eigenvalue [1/min] (parity) | migrating: v_b [um/min] | stable |\n|---|---|---|---|")
+    rest_all = rest_lo[::-1] + rest
+    mig = sorted([q for q in down + up if q.v_b > 0], key=lambda q: q.lam)
+    for q in rest_all[::4]:
+        near = min(mig, key=lambda z: abs(np.log(z.lam / q.lam))) if mig else None
+        mtxt = f"{near.v_b:+.5f} (mu = {near.lam:.3f}) | {near.stable}" if near and abs(np.log(near.lam / q.lam)) < 0.05 \
+            else "- | -"
+        print(f"| {q.lam:.3f} | {q.eigs[0].real:+.3e} ({q.parity[0] if q.parity else '-'}) | {mtxt} |")
+    return mu_c, folds_up
+
+
+def fig_mu(rest, mig, folds, mu_c, png):
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    fig, ax = plt.subplots(1, 3, figsize=(16, 4.4))
+    for a, zoom in ((ax[0], False), (ax[1], True)):
+        for branch, col in ((mig, "k"), (rest, "b")):
+            lam = np.array([q.lam for q in branch])
+            vb = np.array([q.v_b for q in branch])
+            st = [q.stable for q in branch]
+            for i in range(len(branch) - 1):
+                ls = "-" if st[i] and st[i + 1] else "--"
+                a.plot(lam[i:i + 2], vb[i:i + 2], ls, color=col)
+        for f in folds:
+            a.plot(f["lam"], f["v_b"], "rx", ms=8)
+        if mu_c:
+            a.plot(mu_c, 0, "ro", mfc="w", ms=8)
+        a.set_xlabel("mu (input units; x 400 Pa min)")
+        a.set_ylabel("v_b [um/min]")
+        if zoom and mu_c:
+            a.set_xlim(mu_c * 0.95, mu_c * 1.04)
+            a.set_ylim(-0.004, 0.004)
+            a.set_title("zoom: the subcritical pitchfork and the two folds", fontsize=9)
+        else:
+            a.set_xscale("log")
+            a.set_title("steady states: solid stable, dashed unstable; x fold, o pitchfork", fontsize=9)
+    a = ax[2]
+    a.plot([q.lam for q in rest], [q.eigs[0].real for q in rest], "b.-")
+    a.axhline(0, color="0.6", lw=0.8)
+    a.set_xscale("log")
+    a.set_xlabel("mu")
+    a.set_ylabel("leading growth rate of the rest [1/min]")
+    fig.tight_layout()
+    fig.savefig(png, dpi=110)
+    plt.close(fig)
+
+
+# ------------------------------------------------------------------------ readings ----
+def _reading_case(args):
+    label, extra, N = args
+    if extra is None:
+        return label, None, "R(theta) has no zero in (0, 1): no homogeneous state"
+    tag = "".join(c if c.isalnum() else "_" for c in label)[:40]
+    try:
+        rest_h5 = transient(tag, "options/symmetric.opts", extra, N)
+        mig_h5 = transient(tag, "options/polarized.opts", extra, N)
+        S, p = solver_from(rest_h5, extra, N)
+        mus = list(np.round(np.logspace(np.log10(1.0), np.log10(12), 25), 6))
+        _, mu_c, _ = rest_pitchfork(S, p, mus)
+        Sm, pm = solver_from(mig_h5, extra, N)
+        res = {"v_b(mu=2.5)": pm.v_b, "stable(mu=2.5)": pm.stable, "rest eig(mu=2.5)": p.eigs[0].real,
+               "mu_c": mu_c}
+        if abs(pm.v_b) < 1e-6:
+            res["note"] = "the polarized run ended at rest"
+            return label, res, ""
+        up, folds = migrating_branch(Sm, pm, 12.0, max_points=300)
+        sgn = np.sign(pm.v_b)
+        f_same = [f for f in folds if np.sign(f["v_b"]) == sgn]
+        res["mu_f"] = max((f["lam"] for f in f_same), default=None)
+        res["v_b at fold"] = max(f_same, key=lambda f: f["lam"])["v_b"] if f_same else None
+        res["branch end"] = (up[-1].lam, up[-1].v_b)
+        return label, res, ""
+    except Exception as e:
+        return label, None, f"{type(e).__name__}: {str(e).splitlines()[0][:120]}"
+
+
+def study_readings(N, jobs):
+    t0 = time.time()
+    with ProcessPoolExecutor(jobs) as ex:
+        res = list(ex.map(_reading_case, [(lab, ex_, N) for lab, ex_ in READING_VARIANTS]))
+    print(f"\n## Pitchfork and fold in mu for each reading (N = {N}; {time.time() - t0:.0f} s)\n")
+    print("| reading (one change from options/full.opts) | migrating v_b at mu = 2.5 | rest: leading eig at 2.5 | "
+          "pitchfork mu_c | fold mu_f | bistable window | v_b at the fold |")
+    print("|---|---|---|---|---|---|---|")
+    rows = []
+    for label, r, err in res:
+        if r is None:
+            print(f"| {label} | {err} | | | | | |")
+            continue
+        mc, mf = r.get("mu_c"), r.get("mu_f")
+        win = (f"{mc:.3f} < mu < {mf:.3f}" if (mc and mf and mf > mc) else "none")
+        fmt = lambda x, f="%.4f": (f % x) if x is not None else "-"
+        print(f"| {label} | {r['v_b(mu=2.5)']:+.4f} ({'stable' if r['stable(mu=2.5)'] else 'unstable'}) | "
+              f"{r['rest eig(mu=2.5)']:+.2e} | {fmt(mc)} | {fmt(mf)} | {win} | {fmt(r.get('v_b at fold'), '%+.5f')} |"
+              + (f" {r['note']}" if "note" in r else ""))
+        rows.append({"reading": label, **{k: v for k, v in r.items() if not isinstance(v, tuple)}})
+    with open(os.path.join(OUT, "readings.csv"), "w", newline="") as fh:
+        w = csv.DictWriter(fh, fieldnames=sorted({k for r in rows for k in r}))
+        w.writeheader()
+        w.writerows(rows)
+
+
+# ------------------------------------------------------------------- Adh0, Arp0 ----
+def study_param(name, lo, hi, N):
+    t0 = time.time()
+    mig_h5 = transient("default", "options/polarized.opts", [], N)
+    rest_h5 = transient("default", "options/symmetric.opts", [], N)
+    out = {}
+    for kind, h5 in (("migrating", mig_h5), ("rest", rest_h5)):
+        pts_all, folds_all = [], []
+        for end in (lo, hi):
+            S, p = solver_from(h5, [], N, param=name)
+            pts = S.arclength(p.X, end, ds=0.05, ds_max=0.25, max_points=200, stability=True, lam_min=lo,
+                              lam_max=hi)
+            pts_all += pts if end == hi else pts[::-1]
+            folds_all += S.folds
+        pts_all.sort(key=lambda q: q.lam)
+        write_csv(os.path.join(OUT, f"{name}_{kind}.csv"), pts_all, name)
+        out[kind] = (pts_all, folds_all)
+    fig_param(name, out, os.path.join(OUT, f"{name}.png"))
+    print(f"\n## v_b({name}) of the full model (N = {N}, options/full.opts, mu = 2.5; {time.time() - t0:.0f} s)\n")
+    mig, folds = out["migrating"]
+    print(f"| {name} | v_b [um/min] | stable | leading eig [1/min] | |F_c| rear | |F_c| tip | c_sa rear | c_sa tip |")
+    print("|---|---|---|---|---|---|---|---|")
+    sel = np.unique(np.linspace(0, len(mig) - 1, min(18, len(mig))).astype(int))
+    for i in sel:
+        q = mig[i]
+        ind = q.indicators
+        print(f"| {q.lam:.4g} | {q.v_b:+.5f} | {q.stable} | {q.eigs[0].real:+.2e} | {ind['Fc_rear']:.3e} | "
+              f"{ind['Fc_tip']:.3e} | {ind['csa_rear']:.4g} | {ind['csa_tip']:.4g} |")
+    for f in folds:
+        print(f"- fold at {name} = {f['lam']:.4g}, v_b = {f['v_b']:+.5f}")
+    rest, _ = out["rest"]
+    unst = [q.lam for q in rest if q.stable is False]
+    print(f"- rest branch unstable for {name} in [{min(unst):.3g}, {max(unst):.3g}]" if unst
+          else f"- rest branch stable on the whole range")
+
+
+def fig_param(name, out, png):
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    fig, ax = plt.subplots(1, 2, figsize=(12, 4.4))
+    for kind, col in (("migrating", "k"), ("rest", "b")):
+        pts, folds = out[kind]
+        lam = np.array([q.lam for q in pts])
+        vb = np.abs(np.array([q.v_b for q in pts]))
+        st = [q.stable for q in pts]
+        for i in range(len(pts) - 1):
+            ax[0].plot(lam[i:i + 2], vb[i:i + 2], "-" if st[i] and st[i + 1] else "--", color=col)
+        for f in folds:
+            ax[0].plot(f["lam"], abs(f["v_b"]), "rx")
+    pts = out["migrating"][0]
+    lam = [q.lam for q in pts]
+    a = ax[1]
+    a.plot(lam, [q.indicators["Fc_rear"] for q in pts], "k-", lw=2, label="|F_c| rear")
+    a.plot(lam, [q.indicators["Fc_tip"] for q in pts], "k-", lw=0.8, label="|F_c| tip")
+    b = a.twinx()
+    b.plot(lam, [q.indicators["csa_rear"] for q in pts], "b--", lw=2, label="c_sa rear")
+    b.plot(lam, [q.indicators["csa_tip"] for q in pts], "b--", lw=0.8, label="c_sa tip")
+    h1, l1 = a.get_legend_handles_labels()
+    h2, l2 = b.get_legend_handles_labels()
+    a.legend(h1 + h2, l1 + l2, fontsize=8)
+    for x in ax:
+        x.set_xscale("log")
+        x.set_xlabel(name)
+    ax[0].set_ylabel("|v_b| [um/min]")
+    ax[0].set_title("migrating (black) and rest (blue): solid stable, dashed unstable", fontsize=9)
+    a.set_ylabel("|F_c| [Pa um]")
+    b.set_ylabel("c_sa [1/um^2]", color="b")
+    a.set_title("indicators of Fig. CurvesFcsa (migrating branch)", fontsize=9)
+    fig.tight_layout()
+    fig.savefig(png, dpi=110)
+    plt.close(fig)
+
+
+def main():
+    ap = argparse.ArgumentParser()
+    ap.add_argument("what", nargs="*", default=["mu", "readings", "adh", "arp"])
+    ap.add_argument("--N", type=int, default=400)
+    ap.add_argument("--jobs", type=int, default=2)
+    a = ap.parse_args()
+    os.makedirs(OUT, exist_ok=True)
+    print(f"# full-model branches — {time.strftime('%Y-%m-%d')} on {platform.node()} ({os.cpu_count()} cores); "
+          f"command: .venv/bin/python runs/full_branches.py {' '.join(a.what)} --N {a.N}")
+    for w in a.what:
+        if w == "mu":
+            study_mu(a.N)
+        elif w == "readings":
+            study_readings(a.N, a.jobs)
+        elif w == "adh":
+            study_param("Adh0", 0.01, 20.0, a.N)
+        elif w == "arp":
+            study_param("Arp0", 1.0, 20.0, a.N)
+
+
+if __name__ == "__main__":
+    main()

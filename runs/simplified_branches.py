@@ -1,0 +1,107 @@
+"""Fig. integrins5 of the paper by continuation: v_b(Adh0) and v_b(Arp0) of the simplified
+model (Sec. 4.3), with the stability of every computed steady state.
+
+    .venv/bin/python runs/simplified_branches.py [--Ns 200 400]
+
+From the default migrating state (options/simplified.opts run to its steady state),
+pseudo-arclength continuation in log10(Adh0) over [0.01, 20] and in Arp0 over [1, 20];
+the rest (homogeneous) branch is continued as well.  Writes runs/simplified_branches/*.png,
+*.csv and prints a markdown report.
+"""
+from __future__ import annotations
+
+import argparse
+import csv
+import os
+import platform
+import sys
+import time
+
+import numpy as np
+
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+sys.path.insert(0, ROOT)
+OUT = os.path.join(ROOT, "runs", "simplified_branches")
+
+
+def start(N, rest=False):
+    import petsc4py
+    petsc4py.init([sys.argv[0]])
+    from petsc4py import PETSc
+    from petsccell import params
+    from petsccell.continuation import steady_model_from
+    from petsccell.run import Simulation
+    P = params.build({"N": N, "t_final": 20000.0, "steady_tol": 1e-8, "output_dt": 500.0, "progress": 0.0,
+                      "perturb_amp": 0.0 if rest else 0.05})
+    s = Simulation(P, comm=PETSc.COMM_SELF)
+    s.run()
+    return steady_model_from(s.model, s.X)
+
+
+def branch(name, lo, hi, log, N, rest=False):
+    from petsccell.continuation import SteadySolver
+    sm, Xs = start(N, rest)
+    pts, folds = [], []
+    for end in (lo, hi):
+        S = SteadySolver(sm, param=name, log=log)
+        sm.set_param(name, 3.0 if name == "Adh0" else 10.0)
+        p = S.solve(Xs)
+        seg = S.arclength(p.X, end, ds=0.05, ds_max=0.3, max_points=150, stability=True, lam_min=lo, lam_max=hi)
+        pts += seg[1:] if end == hi else seg[::-1]      # in branch order: lo ... base ... hi
+        folds += S.folds
+    return pts, folds
+
+
+def main():
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--Ns", type=int, nargs="*", default=[200, 400])
+    a = ap.parse_args()
+    os.makedirs(OUT, exist_ok=True)
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    print(f"# simplified-model branches — {time.strftime('%Y-%m-%d')} on {platform.node()} ({os.cpu_count()} cores); "
+          f"command: .venv/bin/python runs/simplified_branches.py --Ns {' '.join(map(str, a.Ns))}\n")
+    fig, ax = plt.subplots(1, 2, figsize=(12, 4.4))
+    for j, (name, lo, hi, log) in enumerate((("Adh0", 0.01, 20.0, True), ("Arp0", 1.0, 20.0, False))):
+        for N, col in zip(a.Ns, ("k", "m", "c")):
+            t0 = time.time()
+            pts, folds = branch(name, lo, hi, log, N)
+            rest, _ = branch(name, lo, hi, log, N, rest=True)
+            wall = time.time() - t0
+            with open(os.path.join(OUT, f"{name}_N{N}.csv"), "w", newline="") as fh:
+                w = csv.writer(fh)
+                w.writerow([name, "v_b", "stable", "eig_re", "fold"])
+                for q in pts:
+                    w.writerow([q.lam, q.v_b, q.stable, q.eigs[0].real if len(q.eigs) else np.nan, int(q.fold)])
+            lam = np.array([q.lam for q in pts])
+            vb = np.abs([q.v_b for q in pts])
+            st = [q.stable for q in pts]
+            for i in range(len(pts) - 1):
+                ax[j].plot(lam[i:i + 2], vb[i:i + 2], "-" if st[i] and st[i + 1] else "--", color=col,
+                           label=f"N = {N}" if i == 0 else None)
+            for f in folds:
+                ax[j].plot(f["lam"], abs(f["v_b"]), "rx")
+            rl = [q.lam for q in rest]
+            unst = [q.lam for q in rest if q.stable is False]
+            print(f"\n## {name}, N = {N} ({len(pts)} + {len(rest)} points, {wall:.1f} s)\n")
+            print(f"- migrating branch over {name} in [{lam.min():.4g}, {lam.max():.4g}]; folds: "
+                  f"{[(round(f['lam'], 4), round(f['v_b'], 5)) for f in folds] or 'none'}")
+            print(f"- rest (homogeneous) branch: " + (f"unstable for {name} in [{min(unst):.3g}, {max(unst):.3g}]"
+                                                      if unst else "stable everywhere on the range"))
+            print(f"\n| {name} | v_b [um/min] | stable | leading eigenvalue [1/min] |\n|---|---|---|---|")
+            for i in np.unique(np.linspace(0, len(pts) - 1, min(14, len(pts))).astype(int)):
+                q = pts[i]
+                print(f"| {q.lam:.4g} | {q.v_b:+.5f} | {q.stable} | {q.eigs[0].real:+.2e} |")
+        ax[j].set_xlabel(name)
+        ax[j].set_ylabel("|v_b| [um/min]")
+        if log:
+            ax[j].set_xscale("log")
+        ax[j].legend(fontsize=8)
+        ax[j].set_title(f"simplified model: |v_b|({name}); dashed unstable, x fold", fontsize=9)
+    fig.tight_layout()
+    fig.savefig(os.path.join(OUT, "integrins5.png"), dpi=110)
+
+
+if __name__ == "__main__":
+    main()
