@@ -72,15 +72,30 @@ def main():
         print(f"| {lab} | {n} | {wall:.1f} | {wall / n:.2f} |")
     c = np.array(curves["continue (no eigenvalues)"])
     o = np.argsort(c[:, 0])
-    diffs = []
+    diffs, rest, dtr = [], [], []
     for x, vd, vt in sw:
-        if np.isfinite(vd):
-            vi = np.interp(np.log(x), np.log(c[o, 0]), c[o, 1])
-            diffs.append(abs(vi - vd) / abs(vd))
-    print(f"\nsweep (direct solves) vs the continued curve (interpolated): median relative difference "
-          f"{np.median(diffs):.1e}, max {np.max(diffs):.1e} over {len(diffs)} points; "
-          f"transient end values differ from the direct solves by up to "
-          f"{max(abs(vt - vd) / abs(vd) for x, vd, vt in sw if np.isfinite(vd)):.1e} (relative)")
+        if not np.isfinite(vd):
+            continue
+        if abs(vd) < 1e-6:           # the transient stayed at (or returned to) rest
+            rest.append(x)
+            continue
+        vi = np.interp(np.log(x), np.log(c[o, 0]), c[o, 1])
+        diffs.append(abs(vi - vd) / abs(vd))
+        dtr.append(abs(vt - vd) / abs(vd))
+    diffs, dtr = np.array(diffs), np.array(dtr)
+    mx = [x for x, vd, vt in sw if np.isfinite(vd) and abs(vd) >= 1e-6]
+    other = [x for x, d in zip(mx, diffs) if d > 1e-2]
+    on = diffs <= 1e-2
+    print(f"\nsweep points that migrate: {len(diffs)}; {int(on.sum())} of them lie on the continued curve (median "
+          f"relative difference {np.median(diffs[on]):.1e}, max {np.max(diffs[on]):.1e}, linear interpolation between "
+          f"curve points), their transient end values differ from the direct solves by up to {np.max(dtr[on]):.1e}"
+          + (f"; {len(other)} ended on another steady state (Adh0 = {', '.join(f'{x:.3g}' for x in other)}: the "
+             f"transient had not settled and the direct solve converged to a slow, nearly resting state)."
+             if other else "."))
+    if rest:
+        print(f"sweep points that stayed at rest ({len(rest)}, Adh0 = {', '.join(f'{x:.3g}' for x in rest)}): the "
+              "transient from the initial condition did not polarize there, while the continued branch exists "
+              "(the onset is grid-dependent, docs/results-simplified.md) -- one more reason to continue branches.")
 
 
 if __name__ == "__main__":

@@ -149,6 +149,19 @@ def write_branch(stem, name, pts, folds, argv):
     plot_branch(stem + ".png", name, pts, folds)
 
 
+def draw_branch(ax, lam, val, stable, color="k", label=None):
+    """A branch as one line: stable parts solid, unstable (or unknown) parts dashed and
+    lighter, each drawn as a continuous masked line so the dashes render on fine steps."""
+    lam, val = np.asarray(lam, float), np.asarray(val, float)
+    st = np.array([s is True for s in stable])
+    s_line = np.where(st, val, np.nan)
+    u = ~st
+    u_ext = u | np.r_[u[1:], False] | np.r_[False, u[:-1]]          # join the segments
+    u_line = np.where(u_ext, val, np.nan)
+    ax.plot(lam, s_line, "-", color=color, label=label)
+    ax.plot(lam, u_line, "--", color=color, alpha=0.55, label=(label + " (unstable)") if label else None)
+
+
 def plot_branch(png, name, pts, folds, ax=None, label=None, color="k"):
     import matplotlib
     matplotlib.use("Agg")
@@ -158,10 +171,7 @@ def plot_branch(png, name, pts, folds, ax=None, label=None, color="k"):
         fig, ax = plt.subplots(figsize=(6.5, 4.2))
     lam = np.array([q.lam for q in pts])
     vb = np.array([q.v_b for q in pts])
-    st = np.array([q.stable for q in pts], dtype=object)
-    for i in range(len(pts) - 1):
-        ls = "-" if st[i] is not False and st[i + 1] is not False else "--"
-        ax.plot(lam[i:i + 2], vb[i:i + 2], ls, color=color, label=label if i == 0 else None)
+    draw_branch(ax, lam, vb, [q.stable for q in pts], color, label)
     for f in folds:
         ax.plot(f["lam"], f["v_b"], "rx", ms=9)
     if lam.min() > 0 and lam.max() / lam.min() > 50:

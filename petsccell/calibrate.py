@@ -215,7 +215,7 @@ class Evaluation:
     v: np.ndarray                    # |v_b| (or v_b) per point; nan where failed
     status: list                     # 'ok' | 'lost' | 'failed' per point
     newton_its: list = field(default_factory=list)
-    homotopy: list = field(default_factory=list)   # substeps used per point (1: direct)
+    solves: list = field(default_factory=list)     # Newton solves used per point (1: direct)
 
     @property
     def norm(self):
@@ -233,7 +233,8 @@ class Calibration:
     equilibrium at each point's parameters, i.e. a fresh cell at those values)."""
 
     def __init__(self, steady_model, X, free, points, sigma_mode="absolute", quantity="abs_v_b",
-                 v_min=1e-4, penalty=1.0, homotopy_max=32, totals="start", log=None, fd_eps=1e-5):
+                 v_min=1e-4, penalty=1.0, homotopy_max=16, totals="start", log=None, fd_eps=1e-5,
+                 archive_size=24, archive_tries=2):
         from .continuation import SteadySolver
         self.S = SteadySolver(steady_model, param=None)
         self.m = steady_model
@@ -265,9 +266,12 @@ class Calibration:
         start_vals.update(self.base)
         self.X = [X.copy() for _ in self.points]
         self.vals = [dict(start_vals) for _ in self.points]
+        self.archive = [[(dict(start_vals), Xi)] for Xi in self.X]   # (values, solution) per point
+        self.archive_size, self.archive_tries = archive_size, archive_tries
         self.counters = {"residual": 0, "jacobian": 0, "penalized": 0, "solves": 0}
         self.history = []
         self._cache = None
+        self._jcache = None
 
     # ------------------------------------------------------------------ values ----
     def _point_param_names(self):
@@ -329,36 +333,97 @@ class Calibration:
             out[k] = va * (vb / va) ** s if va > 0 and vb > 0 else va + s * (vb - va)
         return out
 
-    def reach(self, i, vals):
-        """Steady state of point i at ``vals`` from its last solution (directly, else by a
-        homotopy in 2, 4, ... steps).  Returns (Point or None, status, substeps)."""
-        old = self.vals[i]
-        n = 1
-        status = "failed"
-        while n <= self.homotopy_max:
-            Y = self.X[i].copy()
-            p, ok = None, True
-            for s in range(1, n + 1):
-                vs = vals if s == n else self._interp(old, vals, s / n)
+    def _homotopy(self, X0, old, new, i):
+        """From the solution X0 at values ``old`` to ``new`` along the straight line in
+        log-parameter space, s in [0, 1], adaptive steps (doubled after a success, halved
+        after a failure, smallest 1/homotopy_max) with a secant predictor.  Returns
+        (Y, Point, steps) or None."""
+        s, ds, Y, prev, steps = 0.0, 1.0, X0.copy(), None, 0
+        p = None
+        while s < 1.0:
+            s1 = min(1.0, s + ds)
+            vs = new if s1 == 1.0 else self._interp(old, new, s1)
+            q = None
+            if prev is not None:          # secant predictor, then (if that fails) the plain start
+                Z = Y.copy()
+                f = (s1 - s) / (s - prev[1])
+                Z.axpy(f, Y)
+                Z.axpy(-f, prev[0])
+                q = self._newton(Z, vs)
+                steps += 1
+                if q is None or self._lost(q, i):
+                    if q is not None:
+                        q.X.destroy()
+                    Z.destroy()
+                    q = None
+            if q is None:
+                Z = Y.copy()
+                q = self._newton(Z, vs)
+                steps += 1
+            if q is not None and not self._lost(q, i):
+                if prev is not None:
+                    prev[0].destroy()
+                prev = (Y, s)
+                Y, s = Z, s1
                 if p is not None:
                     p.X.destroy()
-                p = self._newton(Y, vs)
-                if p is None:
-                    ok, status = False, "failed"
-                    break
-                if self._lost(p, i):
-                    ok, status = False, "lost"
-                    break
-            if ok:
-                self.X[i].destroy()
-                self.X[i] = Y
-                self.vals[i] = dict(vals)
-                return p, "ok", n
-            if p is not None:
-                p.X.destroy()
-            Y.destroy()
-            n *= 2
-        return None, status, n // 2
+                p = q
+                ds = min(2.0 * ds, 1.0)
+            else:
+                if q is not None:
+                    q.X.destroy()
+                Z.destroy()
+                ds *= 0.5
+                if ds < 1.0 / self.homotopy_max:
+                    Y.destroy()
+                    if prev is not None:
+                        prev[0].destroy()
+                    if p is not None:
+                        p.X.destroy()
+                    return None
+        if prev is not None:
+            prev[0].destroy()
+        return Y, p, steps
+
+    def _distance(self, a, b):
+        d = 0.0
+        for k in b:
+            va, vb = float(a.get(k, b[k])), float(b[k])
+            d += (math.log10(vb / va) if va > 0 and vb > 0 else vb - va) ** 2
+        return math.sqrt(d)
+
+    def reach(self, i, vals):
+        """Steady state of point i at ``vals``: homotopy from its last solution; if that
+        fails, from the archived solutions of the point nearest to ``vals`` (so that a
+        detour onto another branch, or past a fold, does not trap the warm start).
+        Returns (Point or None, status, Newton solves used)."""
+        cands = [(self.vals[i], self.X[i])]
+        arch = sorted(self.archive[i], key=lambda e: self._distance(e[0], vals))
+        cands += [e for e in arch if e[1] is not self.X[i]][:self.archive_tries]
+        n0, status = self.counters["solves"], "failed"
+        for old, X0 in cands:
+            res = self._homotopy(X0, old, vals, i)
+            if res is None:
+                continue
+            Y, p, steps = res
+            self.X[i] = Y
+            self.vals[i] = dict(vals)
+            self.archive[i].append((dict(vals), Y))
+            if len(self.archive[i]) > self.archive_size:
+                # keep the start solution and the newest ones
+                drop = self.archive[i].pop(1)
+                if drop[1] is not self.X[i]:
+                    drop[1].destroy()
+            return p, "ok", self.counters["solves"] - n0
+        # a solve from the last solution that lands on the rest state counts as 'lost'
+        Y = self.X[i].copy()
+        q = self._newton(Y, vals)
+        if q is not None and self._lost(q, i):
+            status = "lost"
+        if q is not None:
+            q.X.destroy()
+        Y.destroy()
+        return None, status, self.counters["solves"] - n0
 
     def evaluate(self, x):
         """Residuals at x (cached for the last x)."""
@@ -432,6 +497,8 @@ class Calibration:
     def jacobian(self, x):
         """dr/dx (m x n) by steady-state sensitivities; rows of penalized points are 0."""
         ev = self.evaluate(x)
+        if self._jcache is not None and self._jcache[0] is ev:
+            return self._jcache[1].copy()
         self.counters["jacobian"] += 1
         Jr = np.zeros((self.m_points, self.n))
         for i, pt in enumerate(self.points):
@@ -441,6 +508,7 @@ class Calibration:
             vb = self.vals_v_b(i)
             sgn = (1.0 if vb >= 0 else -1.0) if self.quantity == "abs_v_b" else 1.0
             Jr[i] = sgn * dv / pt.sigma
+        self._jcache = (ev, Jr.copy())
         return Jr
 
     def vals_v_b(self, i):
@@ -501,8 +569,16 @@ class Calibration:
             opts[k] = v
         ttype = opts.getString("tao_type", tao_type or "pounders")
         comm = PETSc.COMM_SELF
+        xstart = np.clip(x0, self.lo, self.hi)
+        if ttype == "pounders":
+            # POUNDERS needs x0 +- delta inside the bounds: shrink delta to fit the
+            # narrowest box, then move x0 inside by delta
+            delta = opts.getReal("tao_pounders_delta", 0.1)
+            delta = min(delta, 0.45 * float(np.min(self.hi - self.lo)))
+            opts["tao_pounders_delta"] = delta
+            xstart = np.clip(xstart, self.lo + delta, self.hi - delta)
         X = PETSc.Vec().createSeq(n, comm=comm)
-        X.setArray(np.clip(x0, self.lo, self.hi))
+        X.setArray(xstart)
         lo, hi = X.duplicate(), X.duplicate()
         lo.setArray(self.lo)
         hi.setArray(self.hi)
@@ -543,7 +619,7 @@ class Calibration:
         ttype = tao.getType()
         wall = time.perf_counter() - t0
         ev = self.evaluate(xs)
-        out = {"x": xs, "eval": ev, "reason": int(reason), "reason_name": _tao_reason(reason),
+        out = {"x": xs, "x_start": xstart, "eval": ev, "reason": int(reason), "reason_name": _tao_reason(reason),
                "iterations": int(its), "tao_type": ttype, "wall": wall,
                "function_evals": self.counters["residual"] - c0["residual"],
                "jacobian_evals": self.counters["jacobian"] - c0["jacobian"],
@@ -555,9 +631,13 @@ class Calibration:
         return out
 
     def destroy(self):
-        for X in self.X:
-            X.destroy()
-        self.X = []
+        seen = set()
+        for arch in self.archive:
+            for _, X in arch:
+                if id(X) not in seen:
+                    seen.add(id(X))
+                    X.destroy()
+        self.X, self.archive = [], []
 
 
 def _tao_reason(reason):

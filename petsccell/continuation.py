@@ -38,6 +38,7 @@ class Point:
     eigs: np.ndarray = field(default_factory=lambda: np.zeros(0))
     stable: object = None       # True / False / None (not computed)
     parity: object = None       # ('odd'|'even', ratio) of the leading mode
+    parities: list = field(default_factory=list)   # 'odd'/'even' of each of eigs
     fold: bool = False
     indicators: dict = field(default_factory=dict)
 
@@ -385,6 +386,7 @@ class SteadySolver:
         p.stable = bool(np.all(p.eigs.real < 0)) if len(p.eigs) else None
         if len(idx) and hasattr(tm, "x_cells"):
             from .stability import mode_parity
+            p.parities = [mode_parity(tm, vecs[i][0])[0] for i in idx]
             p.parity = mode_parity(tm, vecs[idx[0]][0])
         for re, im in vecs:
             re.destroy()

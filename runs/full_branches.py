@@ -3,6 +3,7 @@
     .venv/bin/python runs/full_branches.py mu          # bifurcation diagram in mu (options/full.opts)
     .venv/bin/python runs/full_branches.py readings    # pitchfork and fold in mu for every reading
     .venv/bin/python runs/full_branches.py adh arp     # v_b(Adh0), v_b(Arp0) with stability (Figs. 10, 12)
+    .venv/bin/python runs/full_branches.py fig11       # F and integrins at Adh0 = 0.01, 0.2, 3, 20 (Fig. 11)
 
 Start states come from transient runs (options/symmetric.opts: the resting state;
 options/polarized.opts: a migrating state) with the reading under study; the steady
@@ -106,6 +107,7 @@ def solver_from(h5, extra, N, param="mu"):
     import petsc4py
     petsc4py.init([sys.argv[0]])
     from petsc4py import PETSc
+    from petsccell import params
     from petsccell.continuation import SteadySolver, steady_model_from
     from petsccell.models import MODELS
     from petsccell.output import read_state
@@ -114,9 +116,23 @@ def solver_from(h5, extra, N, param="mu"):
     f, g = read_state(h5, m)
     X = m.createGlobalVec()
     m.scatter_from(f, g, X)
-    sm, Xs = steady_model_from(m, X)
-    S = SteadySolver(sm, param=param, log=True)
-    p = S.solve(Xs)
+    from petsccell.continuation import ContinuationError
+    from petsccell.run import Simulation
+    for attempt in range(4):
+        sm, Xs = steady_model_from(m, X)
+        S = SteadySolver(sm, param=param, log=True)
+        try:
+            p = S.solve(Xs)
+            break
+        except ContinuationError:
+            if attempt == 3:
+                raise
+            # not close enough to a steady state: integrate 3000 min more and try again
+            Q = params.with_values(P, t_final=3000.0, output="", progress=0.0, perturb_amp=0.0,
+                                   perturb_sym=0.0, steady_tol=1e-8)
+            sim = Simulation(Q, comm=PETSc.COMM_SELF)
+            sim.run(X)
+            X = sim.X
     S.classify(p)
     return S, p
 
@@ -126,9 +142,12 @@ def rest_pitchfork(S, p, mus):
     where the leading odd eigenvalue changes sign (secant on it).  Returns (points,
     mu_c or None)."""
     pts = S.natural(p.X, mus, stability=True)
-    lead = [q.eigs[0].real if q.parity and q.parity[0] == "odd" else -abs(q.eigs[0].real) for q in pts]
+    # the largest growth rate among the odd (symmetry-breaking) modes found
+    lead = [max([e.real for e, par in zip(q.eigs, q.parities) if par == "odd"], default=np.nan) for q in pts]
     mu_c = None
     for i in range(len(pts) - 1):
+        if not (np.isfinite(lead[i]) and np.isfinite(lead[i + 1])):
+            continue
         if lead[i] > 0 >= lead[i + 1] or lead[i] <= 0 < lead[i + 1]:
             a, b = np.log10(pts[i].lam), np.log10(pts[i + 1].lam)
             mu_c = 10 ** (a - lead[i] * (b - a) / (lead[i + 1] - lead[i]))
@@ -202,13 +221,9 @@ def fig_mu(rest, mig, folds, mu_c, png):
     import matplotlib.pyplot as plt
     fig, ax = plt.subplots(1, 3, figsize=(16, 4.4))
     for a, zoom in ((ax[0], False), (ax[1], True)):
+        from petsccell.branches import draw_branch
         for branch, col in ((mig, "k"), (rest, "b")):
-            lam = np.array([q.lam for q in branch])
-            vb = np.array([q.v_b for q in branch])
-            st = [q.stable for q in branch]
-            for i in range(len(branch) - 1):
-                ls = "-" if st[i] and st[i + 1] else "--"
-                a.plot(lam[i:i + 2], vb[i:i + 2], ls, color=col)
+            draw_branch(a, [q.lam for q in branch], [q.v_b for q in branch], [q.stable for q in branch], col)
         for f in folds:
             a.plot(f["lam"], f["v_b"], "rx", ms=8)
         if mu_c:
@@ -243,7 +258,7 @@ def _reading_case(args):
         rest_h5 = transient(tag, "options/symmetric.opts", extra, N)
         mig_h5 = transient(tag, "options/polarized.opts", extra, N)
         S, p = solver_from(rest_h5, extra, N)
-        mus = list(np.round(np.logspace(np.log10(1.0), np.log10(12), 25), 6))
+        mus = list(np.round(np.logspace(np.log10(2.5), np.log10(12), 25), 6))
         _, mu_c, _ = rest_pitchfork(S, p, mus)
         Sm, pm = solver_from(mig_h5, extra, N)
         res = {"v_b(mu=2.5)": pm.v_b, "stable(mu=2.5)": pm.stable, "rest eig(mu=2.5)": p.eigs[0].real,
@@ -300,9 +315,8 @@ def study_param(name, lo, hi, N):
             S, p = solver_from(h5, [], N, param=name)
             pts = S.arclength(p.X, end, ds=0.05, ds_max=0.25, max_points=200, stability=True, lam_min=lo,
                               lam_max=hi)
-            pts_all += pts if end == hi else pts[::-1]
+            pts_all += pts[1:] if end == hi else pts[::-1]      # branch order: lo ... start ... hi
             folds_all += S.folds
-        pts_all.sort(key=lambda q: q.lam)
         write_csv(os.path.join(OUT, f"{name}_{kind}.csv"), pts_all, name)
         out[kind] = (pts_all, folds_all)
     fig_param(name, out, os.path.join(OUT, f"{name}.png"))
@@ -310,7 +324,7 @@ def study_param(name, lo, hi, N):
     mig, folds = out["migrating"]
     print(f"| {name} | v_b [um/min] | stable | leading eig [1/min] | |F_c| rear | |F_c| tip | c_sa rear | c_sa tip |")
     print("|---|---|---|---|---|---|---|---|")
-    sel = np.unique(np.linspace(0, len(mig) - 1, min(18, len(mig))).astype(int))
+    sel = np.unique(np.linspace(0, len(mig) - 1, min(24, len(mig))).astype(int))
     for i in sel:
         q = mig[i]
         ind = q.indicators
@@ -318,6 +332,8 @@ def study_param(name, lo, hi, N):
               f"{ind['Fc_tip']:.3e} | {ind['csa_rear']:.4g} | {ind['csa_tip']:.4g} |")
     for f in folds:
         print(f"- fold at {name} = {f['lam']:.4g}, v_b = {f['v_b']:+.5f}")
+    print(f"\n(rows in branch order: the branch is followed from {lo:g} through the start state to {hi:g}; "
+          "where it folds the parameter goes back and forth)")
     rest, _ = out["rest"]
     unst = [q.lam for q in rest if q.stable is False]
     print(f"- rest branch unstable for {name} in [{min(unst):.3g}, {max(unst):.3g}]" if unst
@@ -331,11 +347,8 @@ def fig_param(name, out, png):
     fig, ax = plt.subplots(1, 2, figsize=(12, 4.4))
     for kind, col in (("migrating", "k"), ("rest", "b")):
         pts, folds = out[kind]
-        lam = np.array([q.lam for q in pts])
-        vb = np.abs(np.array([q.v_b for q in pts]))
-        st = [q.stable for q in pts]
-        for i in range(len(pts) - 1):
-            ax[0].plot(lam[i:i + 2], vb[i:i + 2], "-" if st[i] and st[i + 1] else "--", color=col)
+        from petsccell.branches import draw_branch
+        draw_branch(ax[0], [q.lam for q in pts], np.abs([q.v_b for q in pts]), [q.stable for q in pts], col, kind)
         for f in folds:
             ax[0].plot(f["lam"], abs(f["v_b"]), "rx")
     pts = out["migrating"][0]
@@ -362,9 +375,57 @@ def fig_param(name, out, png):
     plt.close(fig)
 
 
+def fig11(N):
+    """Fig. integrinsasfsa: traction F and the four integrin states at Adh0 = 0.01, 0.2, 3,
+    20 (paper: v_b = 0.06, 0.04, 0.125, 0.138 um/min) on the migrating branch."""
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    mig_h5 = transient("default", "options/polarized.opts", [], N)
+    paper = {0.01: 0.06, 0.2: 0.04, 3.0: 0.125, 20.0: 0.138}
+    states = {}
+    for vals in ([3.0, 1.0, 0.2, 0.05, 0.01], [3.0, 8.0, 20.0]):
+        S, p = solver_from(mig_h5, [], N, param="Adh0")
+        for q in S.natural(p.X, vals):
+            if q.lam in paper:
+                f, g = S.m.gather(q.X)
+                states[q.lam] = (f, g, S.m.diagnostics(f, g)["force/F"])
+    m = S.m
+    fig, ax = plt.subplots(2, 2, figsize=(12, 7.5))
+    print(f"\n## Fig. integrinsasfsa: the migrating state at four Adh0 (N = {N}, options/full.opts)\n")
+    print("| Adh0 | paper v_b | petsccell v_b | max c_sa [1/um^2] | c_sa(rear)/max | min F front half [Pa/um] | max F rear 10 % [Pa/um] |")
+    print("|---|---|---|---|---|---|---|")
+    for a, lam in zip(ax.ravel(), sorted(paper)):
+        f, g, F = states[lam]
+        vb = g["v_b"]
+        x, xf = m.x_cells(), m.x_faces()
+        if vb < 0:        # orient with the front on the right, as in the paper
+            x, xf = m.P.L - x[::-1], m.P.L - xf[::-1]
+            f = {k: v[:-1][::-1] if len(v) == m.npts and k != "v" else v[::-1] for k, v in f.items()}
+            F = -F[::-1]
+        else:
+            f = {k: v[:-1] if k != "v" else v for k, v in f.items()}
+        for k in ("c_sa", "c_s", "c_f", "c_a"):
+            a.plot(x, f[k], label=k)
+        a.set_yscale("log")
+        b = a.twinx()
+        b.plot(xf, F, "k-", lw=1.2)
+        b.axhline(0, color="0.8", lw=0.6)
+        b.set_ylabel("traction F [Pa/um] (black)")
+        a.set_title(f"Adh0 = {lam:g}: v_b = {abs(vb):.4f} um/min (paper {paper[lam]})", fontsize=9)
+        a.set_xlabel("y [um] (front on the right)")
+        a.legend(fontsize=7)
+        nf = len(F)
+        print(f"| {lam:g} | {paper[lam]} | {abs(vb):.4f} | {f['c_sa'].max():.4g} | {f['c_sa'][0] / f['c_sa'].max():.2f} | "
+              f"{F[nf // 2:].min():+.3f} | {F[: nf // 10].max():+.3f} |")
+    fig.tight_layout()
+    fig.savefig(os.path.join(OUT, "integrinsasfsa.png"), dpi=110)
+    plt.close(fig)
+
+
 def main():
     ap = argparse.ArgumentParser()
-    ap.add_argument("what", nargs="*", default=["mu", "readings", "adh", "arp"])
+    ap.add_argument("what", nargs="*", default=["mu", "readings", "adh", "arp", "fig11"])
     ap.add_argument("--N", type=int, default=400)
     ap.add_argument("--jobs", type=int, default=2)
     a = ap.parse_args()
@@ -380,6 +441,8 @@ def main():
             study_param("Adh0", 0.01, 20.0, a.N)
         elif w == "arp":
             study_param("Arp0", 1.0, 20.0, a.N)
+        elif w == "fig11":
+            fig11(a.N)
 
 
 if __name__ == "__main__":

@@ -2,7 +2,7 @@
 
 Runs, in order: the simplified-model study, the full-model experiments, the full-model
 readings table and the full-model grid study.  Each script prints its markdown tables;
-they are collected in runs/*.md next to the figures.  About 30-40 min on 2 cores.
+they are collected in runs/*.md next to the figures.  About 1-1.5 h on 2 cores.
 """
 import os
 import subprocess
@@ -11,9 +11,14 @@ import sys
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 PY = sys.executable
 STEPS = [("runs/simplified_study.py", "runs/simplified_study.md"),
+         ("runs/simplified_branches.py", "runs/simplified_branches.md"),
          ("runs/full_experiments.py", "runs/full/experiments.md"),
          ("runs/full_readings.py", "runs/full_readings.md"),
-         ("runs/full_grid.py", "runs/full_grid.md")]
+         ("runs/full_grid.py", "runs/full_grid.md"),
+         ("runs/full_branches.py", "runs/full_branches/report.md"),
+         ("runs/full_threshold.py", "runs/full_threshold.md")]
+if os.path.exists(os.path.join(ROOT, "runs", "calibrate.py")):
+    STEPS.append(("runs/calibrate.py", "runs/calibration/report.md"))
 
 for script, md in STEPS:
     print(f"== {script} -> {md}", flush=True)

@@ -75,11 +75,8 @@ def main():
                 for q in pts:
                     w.writerow([q.lam, q.v_b, q.stable, q.eigs[0].real if len(q.eigs) else np.nan, int(q.fold)])
             lam = np.array([q.lam for q in pts])
-            vb = np.abs([q.v_b for q in pts])
-            st = [q.stable for q in pts]
-            for i in range(len(pts) - 1):
-                ax[j].plot(lam[i:i + 2], vb[i:i + 2], "-" if st[i] and st[i + 1] else "--", color=col,
-                           label=f"N = {N}" if i == 0 else None)
+            from petsccell.branches import draw_branch
+            draw_branch(ax[j], lam, np.abs([q.v_b for q in pts]), [q.stable for q in pts], col, f"N = {N}")
             for f in folds:
                 ax[j].plot(f["lam"], abs(f["v_b"]), "rx")
             rl = [q.lam for q in rest]
