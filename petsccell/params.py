@@ -410,6 +410,63 @@ def from_options(opts=None) -> Params:
     return build(values, readings)
 
 
+class TokenOptions:
+    """A stand-in for the PETSc options database built from option tokens (``-name value``
+    or flags), with nested ``-options_file``: lets one process build several parameter sets
+    (sweeps, scripts, calibration) without touching the global database."""
+
+    def __init__(self, tokens=(), files=()):
+        self.d = {}
+        for f in files:
+            self._read_file(f)
+        self._add(list(tokens))
+
+    def _read_file(self, path):
+        toks = []
+        try:
+            with open(path, encoding="utf-8") as fh:
+                for line in fh:
+                    toks += line.split("#", 1)[0].split()
+        except OSError as e:
+            raise ParamError(f"cannot read options file '{path}' ({e.strerror})") from None
+        self._add(toks)
+
+    def _add(self, toks):
+        key = None
+        for t in toks:
+            if t.startswith("-") and not _is_number(t):
+                if key == "options_file":
+                    raise ParamError("-options_file needs a file name")
+                key = t[1:]
+                self.d[key] = None
+            elif key is not None:
+                if key == "options_file":
+                    del self.d[key]
+                    self._read_file(t)
+                else:
+                    self.d[key] = t
+                key = None
+
+    def getAll(self):
+        return dict(self.d)
+
+    def getString(self, k, default=None):
+        return self.d.get(k, default)
+
+
+def _is_number(t):
+    try:
+        float(t)
+        return True
+    except ValueError:
+        return False
+
+
+def from_options_file(path, extra=()):
+    """The parameter set of an options file plus extra tokens (e.g. ["-cell_N", "400"])."""
+    return from_options(TokenOptions(extra, files=[path]))
+
+
 def _parse(p: Param, raw: str):
     if p.kind == "str":
         return raw

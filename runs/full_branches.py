@@ -63,43 +63,9 @@ def transient(tag, opts_file, extra, N):
     return h5
 
 
-class _Opts:
-    """A stand-in for the PETSc options database holding the -cell_ options of an options
-    file plus extra tokens (so that one process can build several parameter sets)."""
-
-    def __init__(self, path, extra):
-        toks = []
-        for line in open(path):
-            line = line.split("#", 1)[0].strip()
-            toks += line.split()
-        toks += list(extra)
-        self.d, key = {}, None
-        for t in toks:
-            if t.startswith("-") and not _is_number(t):
-                key = t[1:]
-                self.d[key] = None
-            elif key is not None:
-                self.d[key] = t
-                key = None
-
-    def getAll(self):
-        return dict(self.d)
-
-    def getString(self, k, default=None):
-        return self.d.get(k, default)
-
-
-def _is_number(t):
-    try:
-        float(t)
-        return True
-    except ValueError:
-        return False
-
-
 def build_params(extra, N):
     from petsccell import params
-    return params.from_options(_Opts(os.path.join(ROOT, "options", "full.opts"), ["-cell_N", str(N), *extra]))
+    return params.from_options_file(os.path.join(ROOT, "options", "full.opts"), ["-cell_N", str(N), *extra])
 
 
 def solver_from(h5, extra, N, param="mu"):

@@ -95,3 +95,14 @@ def test_input_value_is_before_the_stress_scale():
     Q = params.with_values(P, mu=params.input_value(P, "mu"))
     assert Q.mu == P.mu                                   # round trip, not scaled twice
     assert params.input_value(P, "Adh0") == 3.0
+
+
+def test_options_files_as_tokens(tmp_path):
+    inner = tmp_path / "inner.opts"
+    inner.write_text("-cell_N 64   # a comment\n-cell_psi_form exp\n")
+    outer = tmp_path / "outer.opts"
+    outer.write_text(f"-options_file {inner}\n-cell_Adh0 0.5\n-cell_plot\n")
+    P = params.from_options_file(str(outer), ["-cell_Adh0", "2", "-cell_perturb_amp", "-0.1"])
+    assert (P.N, P.Adh0, P.plot, P.perturb_amp, P.readings["psi_form"]) == (64, 2.0, True, -0.1, "exp")
+    with pytest.raises(ParamError, match="cannot read options file"):
+        params.from_options_file(str(tmp_path / "missing.opts"))
