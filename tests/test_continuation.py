@@ -127,3 +127,24 @@ def test_arnoldi_eigenvalues_match_dense(vals):
     d = leading_eigenvalues(s.model, s.X, k=5)
     r = rightmost_eigenvalues(s.model, s.X, k=5)
     np.testing.assert_allclose(np.sort_complex(r), np.sort_complex(d), rtol=1e-6, atol=1e-10)
+
+
+def test_cli_solve_and_continue(tmp_path):
+    import csv
+    from helpers import run_cli
+    run = tmp_path / "run.h5"
+    r = run_cli(["-cell_N", "100", "-cell_t_final", "3000", "-cell_output_dt", "500", "-cell_output", str(run)])
+    assert r.returncode == 0, r.stderr
+    r = run_cli(["solve", "-cell_N", "100", "-cell_restart", str(run), "-cell_output", str(tmp_path / "s.h5")])
+    assert r.returncode == 0, r.stderr
+    assert "steady state: v_b = -1.75" in r.stdout and "stable" in r.stdout
+    r = run_cli(["continue", "-cell_N", "100", "-cell_restart", str(run), "-cell_cont_param", "Adh0",
+                 "-cell_cont_to", "1", "-cell_cont_log", "-cell_cont_out", str(tmp_path / "c")])
+    assert r.returncode == 0, r.stderr
+    rows = list(csv.DictReader(open(tmp_path / "c.csv")))
+    lam = [float(x["Adh0"]) for x in rows]
+    assert len(rows) > 5 and lam[0] == pytest.approx(3.0) and min(lam) <= 1.0 + 1e-9
+    vb = [abs(float(x["v_b"])) for x in rows]
+    assert vb[-1] > vb[0]                      # faster at lower adhesion (docs/results-simplified.md)
+    r = run_cli(["continue", "-cell_cont_param", "Adh0"])
+    assert r.returncode == 2 and "-cell_cont_to" in r.stderr
