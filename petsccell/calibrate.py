@@ -150,59 +150,19 @@ def load_targets(path):
 # --------------------------------------------------------------------------------------
 # Parameters from an options file plus extra tokens (without the PETSc options database)
 # --------------------------------------------------------------------------------------
-class OptionsTokens:
-    """A stand-in for the PETSc options database holding the options of an options file
-    (``-options_file`` lines are followed, relative to ``root``) plus extra tokens."""
-
-    def __init__(self, path=None, extra=(), root=None):
-        toks = self._tokens(path, root) if path else []
-        toks += [str(t) for t in extra]
-        self.d, key = {}, None
-        for t in toks:
-            if t.startswith("-") and not _is_number(t):
-                key = t[1:]
-                self.d[key] = None
-            elif key is not None:
-                self.d[key] = t
-                key = None
-
-    def _tokens(self, path, root):
-        toks, out = [], []
-        for line in open(path):
-            toks += line.split("#", 1)[0].split()
-        i = 0
-        while i < len(toks):
-            if toks[i] == "-options_file" and i + 1 < len(toks):
-                sub = toks[i + 1]
-                if not os.path.isabs(sub):
-                    sub = os.path.join(root or os.getcwd(), sub)
-                out += self._tokens(sub, root)
-                i += 2
-                continue
-            out.append(toks[i])
-            i += 1
-        return out
-
-    def getAll(self):
-        return {k: v for k, v in self.d.items()}
-
-    def getString(self, k, default=None):
-        return self.d.get(k, default)
-
-
-def _is_number(t):
-    try:
-        float(t)
-        return True
-    except ValueError:
-        return False
-
-
 def build_params(options_file=None, extra=(), root=None):
-    """Params from an options file and extra -cell_ tokens (other options are ignored)."""
-    o = OptionsTokens(options_file, extra, root)
-    o.d = {k: v for k, v in o.d.items() if k.startswith(_params.PREFIX)}
-    return _params.from_options(o)
+    """Params from an options file and extra -cell_ tokens (``params.from_options_file``);
+    nested ``-options_file`` paths are read relative to ``root`` (PETSc reads them relative
+    to the working directory, and the files in options/ are written for the repo root)."""
+    cwd = os.getcwd()
+    try:
+        if root:
+            os.chdir(root)
+        if options_file:
+            return _params.from_options_file(options_file, extra)
+        return _params.from_options(_params.TokenOptions(extra))
+    finally:
+        os.chdir(cwd)
 
 
 # --------------------------------------------------------------------------------------

@@ -148,6 +148,7 @@ def main():
     ap.add_argument("--max-it", type=int, default=60)
     ap.add_argument("--out", default=os.path.join(ROOT, "runs", "calibration"))
     ap.add_argument("--no-checks", action="store_true", help="skip the phenomena checks")
+    ap.add_argument("--verbose", action="store_true", help="print every residual evaluation")
     a, petsc_args = ap.parse_known_args()
     import petsc4py
     petsc4py.init([sys.argv[0]] + petsc_args)
@@ -210,7 +211,7 @@ def main():
     # ------------------------------------------------------------------ fits ----
     results = {}
     for meth in a.methods.split(","):
-        cal = new_cal()
+        cal = new_cal(log=(lambda s: print(s, flush=True)) if a.verbose else None)
         t0 = time.perf_counter()
         res = cal.fit(x0=x0, tao_type=meth, max_it=a.max_it, gatol=1e-6, grtol=1e-8)
         # the Gauss-Newton covariance needs the sensitivity Jacobian at the optimum

@@ -106,7 +106,7 @@ def test_penalized_residual_when_the_branch_is_lost(simplified_state):
     assert cal.counters["penalized"] == 1
 
 
-def test_targets_file_format(tmp_path):
+def test_targets_file_format(tmp_path, monkeypatch):
     T = C.load_targets(os.path.join(ROOT, "options", "calibration_targets.json"))
     assert len(T["points"]) == 5 and T["sigma_mode"] == "absolute"
     tau = [p for p in T["points"] if p.values == {"Adh0": 3.0, "Arp0": 10.0}]
@@ -123,5 +123,6 @@ def test_targets_file_format(tmp_path):
     assert U["points"][0].sigma == pytest.approx(1e-3) and U["free"][1].params == ("mu",)
     with pytest.raises(ValueError):
         C.TargetPoint({"no_such_param": 1.0}, 0.1, 0.01)
-    P = C.build_params(os.path.join(ROOT, "options", "full.opts"), ["-cell_N", "64"], root=ROOT)
+    monkeypatch.chdir(tmp_path)          # nested -options_file paths are relative to root, not cwd
+    P = C.build_params(os.path.join(ROOT, "options", "polarized.opts"), ["-cell_N", "64"], root=ROOT)
     assert P.model == "full" and P.N == 64 and P.mu == pytest.approx(1000.0)
