@@ -115,18 +115,20 @@ def continue_branch(P, argv):
                 else "") + ("  FOLD" if q.fold else ""))
 
     pts = S.arclength(start.X, P.cont_to, ds=P.cont_ds, ds_max=P.cont_ds_max, max_points=P.cont_points,
-                      stability=stab, monitor=monitor)
+                      stability=stab, monitor=monitor, on_stall="stop")
     stem = P.cont_out or os.path.join("runs", f"cont_{name}")
     if PETSc.COMM_WORLD.getRank() == 0:
-        write_branch(stem, name, pts, S.folds, argv)
+        write_branch(stem, name, pts, S.folds, argv, stopped=S.stopped)
     wall = time.perf_counter() - t0
     for f in S.folds:
         _say(f"fold at {name} = {f['lam']:.6g}, v_b = {f['v_b']:+.6e} um/min")
+    if S.stopped:
+        _say(f"branch stopped before {name} = {P.cont_to:g}: {S.stopped} (the points computed are written)")
     _say(f"{len(pts)} points, {S.counters['newton']} Newton iterations, {wall:.1f} s; written {stem}.csv/.h5/.png")
     return pts, S.folds
 
 
-def write_branch(stem, name, pts, folds, argv):
+def write_branch(stem, name, pts, folds, argv, stopped=None):
     os.makedirs(os.path.dirname(os.path.abspath(stem)), exist_ok=True)
     keys = sorted({k for q in pts for k in q.indicators})
     cols = [name, "v_b", "stable", "eig_re", "eig_im", "fold", "newton_its"] + keys
@@ -146,6 +148,7 @@ def write_branch(stem, name, pts, folds, argv):
         f.create_dataset("folds/" + name, data=np.array([fo["lam"] for fo in folds]))
         f.create_dataset("folds/v_b", data=np.array([fo["v_b"] for fo in folds]))
         f.attrs["command_line"] = " ".join(argv)
+        f.attrs["stopped"] = stopped or ""
     plot_branch(stem + ".png", name, pts, folds)
 
 

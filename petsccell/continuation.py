@@ -50,6 +50,7 @@ class SteadySolver:
         if not model.steady:
             raise ValueError("SteadySolver needs a model built with steady=True")
         self.m = model
+        self.stopped = None
         self.param = param
         self.log = log
         self.tol = tol
@@ -233,10 +234,12 @@ class SteadySolver:
 
     # ----------------------------------------------------- pseudo-arclength ----
     def arclength(self, X, lam_end, ds=0.05, ds_min=1e-5, ds_max=0.5, max_points=200,
-                  stability=False, monitor=None, direction=+1, lam_min=None, lam_max=None):
+                  stability=False, monitor=None, direction=+1, lam_min=None, lam_max=None, on_stall="raise"):
         """Pseudo-arclength continuation from the solution X at the current parameter
         towards lam_end (the branch may fold back: it stops when lambda leaves
-        [lam_min, lam_max] or after max_points).  ds is in the scaled norm, mu units."""
+        [lam_min, lam_max] or after max_points).  ds is in the scaled norm, mu units.
+        When the step falls below ds_min: ``on_stall='raise'`` raises ContinuationError,
+        ``'stop'`` returns the points so far with the reason in ``self.stopped``."""
         lam0 = self.param_value()
         lo = lam_min if lam_min is not None else min(lam0, lam_end)
         hi = lam_max if lam_max is not None else max(lam0, lam_end)
@@ -253,12 +256,17 @@ class SteadySolver:
             monitor(p)
         U, mu = X.copy(), self._mu(lam0)
         self.folds = []
+        self.stopped = None
         while len(pts) < max_points:
             res = self._corrector(U, mu, tU, tl, ds)
             if res is None:
                 ds *= 0.5
                 if ds < ds_min:
-                    raise ContinuationError(f"step size below {ds_min} at {self.param} = {self._lam(mu):.6g}")
+                    msg = f"step size below {ds_min} at {self.param} = {self._lam(mu):.6g}"
+                    if on_stall == "stop":
+                        self.stopped = msg
+                        break
+                    raise ContinuationError(msg)
                 continue
             Y, muY, its = res
             self.set_param(self._lam(muY))

@@ -333,6 +333,7 @@ def main():
     # ------------------------------------------------------------- phenomena ----
     if not a.no_checks:
         phenomena(a, C, P, T, free, best_name, best, x0, cal0, rest_start, names, results)
+        simplified_check(a, free, best_name, best)
     out(f"Total wall time: {time.time() - t_start:.0f} s")
     with open(os.path.join(a.out, "report.md"), "w") as fh:
         fh.write("\n".join(LINES) + "\n")
@@ -402,6 +403,103 @@ def phenomena(a, C, P, T, free, best_name, best, x0, cal0, rest_start, names, re
     with open(os.path.join(a.out, "arp0_scan.csv"), "w", newline="") as fh:
         write_scan(fh, scans, "Arp0", ["Arp0", "Arp0 fixed myosin"])
     figure(a, T, scans, best_name, results, names)
+
+
+# factors of the full-model fit that the simplified model (Sec. 4.3) shares: their fitted
+# multipliers are applied to options/simplified.opts (pi0 and theta_in act at the tips only)
+SHARED_WITH_SIMPLIFIED = ("mu", "kappa", "rho")
+
+
+def _cont(opts, param, to, log, stem):
+    """One `petsccell continue` run; returns its CSV rows (dicts) or None."""
+    cmd = [CELL, "continue"] + opts + ["-cell_cont_param", param, "-cell_cont_to", str(to), "-cell_cont_out", stem,
+                           "-cell_progress", "0"] + (["-cell_cont_log"] if log else [])
+    r = subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True)
+    if r.returncode or not os.path.exists(stem + ".csv"):
+        out(f"- `{' '.join(cmd[1:])}` failed: {r.stderr.strip()[-300:]}")
+        return None
+    with open(stem + ".csv") as fh:
+        return [{k: float(v) for k, v in row.items()} for row in csv.DictReader(fh)]
+
+
+def simplified_check(a, free, best_name, best):
+    """The simplified model with the fitted multipliers of the shared factors: does it
+    saturate in Adh0 and have an optimum in Arp0 (Fig. integrins5)?  Base and best fit:
+    a transient from a strong perturbation (so that a migrating state is found where one
+    exists), then pseudo-arclength continuation in Adh0 (log) and Arp0 both ways."""
+    from petsccell import params
+    base_opts = ["-options_file", "options/simplified.opts"]
+    Pb = params.from_options_file(os.path.join(ROOT, "options", "simplified.opts"))
+    shared = [(j, f) for j, f in enumerate(free) if f.name in SHARED_WITH_SIMPLIFIED]
+    out(f"## The simplified model with the fitted factors ({best_name})")
+    out()
+    out("Fitted multipliers of the factors the simplified model shares "
+        f"({', '.join(f.name for _, f in shared) or 'none'}) applied to `options/simplified.opts`; "
+        "the other free factors act at the tips only.  Start: `petsccell -options_file "
+        "options/simplified.opts ... -cell_perturb_amp 0.3 -cell_t_final 4000`; branches by `petsccell continue`.")
+    out()
+    work = os.path.join(a.out, "simplified")
+    os.makedirs(work, exist_ok=True)
+    for tag, x in (("base", np.zeros(len(free))), (best_name, best["x"])):
+        extra = []
+        for j, f in shared:
+            for p in f.params:
+                extra += [f"-cell_{p}", f"{params.input_value(Pb, p) * 10 ** x[j]:.6g}"]
+        opts = base_opts + extra
+        h5 = os.path.join(work, f"start_{tag}.h5")
+        cmd = [CELL] + opts + ["-cell_perturb_amp", "0.3", "-cell_t_final", "4000", "-cell_output", h5,
+                               "-cell_progress", "0", "-cell_output_dt", "100"]
+        r = subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True)
+        if r.returncode:
+            out(f"- {tag}: start transient failed: {r.stderr.strip()[-300:]}")
+            continue
+        opts_r = opts + ["-cell_restart", h5]
+        br = {}
+        for par, lo, hi, log in (("Adh0", 0.01, 20.0, True), ("Arp0", 1.0, 20.0, False)):
+            legs = [_cont(opts_r, par, lo, log, os.path.join(work, f"{tag}_{par}_down")),
+                    _cont(opts_r, par, hi, log, os.path.join(work, f"{tag}_{par}_up"))]
+            rows = [row for leg in legs if leg for row in leg]
+            br[par] = sorted(rows, key=lambda row: row[par])
+        out(f"- **{tag}** (`{' '.join(extra) or 'printed defaults'}`): " + simplified_verdict(br))
+    out()
+
+
+def _folds(rows, par):
+    return ", ".join(f"{r[par]:.3g}" for r in rows if r["fold"]) or "none"
+
+
+def simplified_verdict(br):
+    s = []
+    ad = [r for r in br.get("Adh0", []) if abs(r["v_b"]) > 1e-6]
+    if ad:
+        A = np.array([r["Adh0"] for r in ad])
+        v = np.abs([r["v_b"] for r in ad])
+        # saturation: |v_b| increasing with Adh0 and flattening at the top of the range
+        top = A >= 5.0
+        rising = np.all(np.diff(v[np.argsort(A)]) > -1e-12 * v.max())
+        s.append(f"v_b(Adh0): |v_b| from {v[np.argmin(A)]:.4f} (Adh0 = {A.min():.3g}) to {v[np.argmax(A)]:.4f} "
+                 f"(Adh0 = {A.max():.3g}), max {v.max():.4f} at Adh0 = {A[np.argmax(v)]:.3g}; "
+                 f"folds at Adh0 = {_folds(ad, 'Adh0')}; "
+                 f"unstable points {sum(1 for r in ad if not r['stable'])}/{len(ad)}; saturation in Adh0: "
+                 f"{'yes' if rising and top.any() else 'no'}")
+    else:
+        s.append("v_b(Adh0): no migrating state")
+    ar = [r for r in br.get("Arp0", []) if abs(r["v_b"]) > 1e-6]
+    if ar:
+        A = np.array([r["Arp0"] for r in ar])
+        v = np.abs([r["v_b"] for r in ar])
+        st = np.array([bool(r["stable"]) for r in ar])
+        k = int(np.argmax(v))
+        interior = A.min() < A[k] < A.max() and v[k] > v[np.argmin(A)] and v[k] > v[np.argmax(A)]
+        ks = int(np.argmax(np.where(st, v, -1))) if st.any() else None
+        s.append(f"v_b(Arp0): max {v[k]:.4f} at Arp0 = {A[k]:.3g} ({'stable' if st[k] else 'unstable'}; "
+                 f"{'interior' if interior else 'at an end'} of the branch's range [{A.min():.3g}, {A.max():.3g}])"
+                 + (f", largest stable {v[ks]:.4f} at Arp0 = {A[ks]:.3g}" if ks is not None else ", no stable point")
+                 + f"; folds at Arp0 = {_folds(ar, 'Arp0')}; "
+                 f"optimum in Arp0: {'yes' if interior else 'no'}")
+    else:
+        s.append("v_b(Arp0): no migrating state")
+    return "; ".join(s)
 
 
 def verdict(tag, scans, arp):

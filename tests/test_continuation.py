@@ -74,6 +74,26 @@ def test_arclength_passes_the_bratu_fold():
     assert abs(f["indicators"]["u_mid"] - u_star) < 5e-3
 
 
+def test_arclength_stall_raises_or_stops_with_the_points_so_far():
+    """A corrector that cannot converge (no Newton iterations allowed) halves the step to
+    below ds_min: on_stall='raise' raises, 'stop' keeps the points and says why."""
+    from petsccell.continuation import ContinuationError
+    m = Bratu(SimpleNamespace(N=32, lam=0.5), PETSc.COMM_SELF, steady=True)
+    X = m.createGlobalVec()
+    m.initial_state(X)
+    S = SteadySolver(m, param="lam", tol=1e-10)
+    p0 = S.solve(X)
+    pts = S.arclength(p0.X, 2.0, ds=0.2, max_points=3)
+    assert len(pts) == 3 and S.stopped is None
+    S.max_it = 0
+    S.set_param(0.5)                   # arclength starts at the solver's current parameter
+    with pytest.raises(ContinuationError, match="step size below"):
+        S.arclength(p0.X, 2.0, ds=0.2)
+    S.set_param(0.5)
+    pts = S.arclength(p0.X, 2.0, ds=0.2, on_stall="stop")
+    assert len(pts) == 1 and pts[0].lam == pytest.approx(0.5) and "step size below" in S.stopped
+
+
 def test_direct_solve_equals_converged_transient_simplified():
     s = simulate({"N": 100, "t_final": 20000.0, "output_dt": 200.0, "steady_tol": 1e-9})
     sm, Xs = steady_model_from(s.model, s.X)
