@@ -26,6 +26,7 @@ figures: setup
 
 bench: setup
 	$(PY) benchmarks/bench_simplified.py
+	$(PY) benchmarks/bench_continuation.py
 
 clean:
 	rm -rf runs/*.h5 .pytest_cache

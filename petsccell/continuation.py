@@ -208,10 +208,13 @@ class SteadySolver:
         return z, tl
 
     # ------------------------------------------------------ natural parameter ----
-    def natural(self, X, values, stability=False, monitor=None):
+    def natural(self, X, values, stability=False, monitor=None, on_fail="raise"):
         """Natural-parameter continuation through ``values`` (lambda), each solve started
-        from the previous solution extrapolated linearly (secant predictor)."""
+        from the previous solution extrapolated linearly (secant predictor).  A Newton
+        failure raises ContinuationError (``on_fail='raise'``) or ends the branch with the
+        points so far and the reason in ``self.stopped`` (``'stop'``)."""
         pts, prev = [], None
+        self.stopped = None
         X = X.copy()                     # the caller's vector is not modified
         for lam in values:
             self.set_param(lam)
@@ -221,7 +224,14 @@ class SteadySolver:
                 f = (self._mu(lam) - self._mu(b.lam)) / (self._mu(b.lam) - self._mu(a.lam))
                 Y.axpy(f, b.X)
                 Y.axpy(-f, a.X)
-            its = self.newton(Y)
+            try:
+                its = self.newton(Y)
+            except ContinuationError as e:
+                if on_fail != "stop":
+                    raise
+                Y.destroy()
+                self.stopped = f"{e} at {self.param} = {lam:.6g}"
+                break
             p = self.point(Y, its)
             if stability:
                 self.classify(p)

@@ -107,7 +107,7 @@ def rest_pitchfork(S, p, mus):
     """Natural continuation of the rest branch over ``mus`` (from p); the pitchfork is
     where the leading odd eigenvalue changes sign (secant on it).  Returns (points,
     mu_c or None)."""
-    pts = S.natural(p.X, mus, stability=True)
+    pts = S.natural(p.X, mus, stability=True, on_fail="stop")      # a lost rest branch ends the scan
     # the largest growth rate among the odd (symmetry-breaking) modes found
     lead = [max([e.real for e, par in zip(q.eigs, q.parities) if par == "odd"], default=np.nan) for q in pts]
     mu_c = None
@@ -119,6 +119,17 @@ def rest_pitchfork(S, p, mus):
             mu_c = 10 ** (a - lead[i] * (b - a) / (lead[i + 1] - lead[i]))
             break
     return pts, mu_c, lead
+
+
+def _odd_crossing(pts):
+    """mu where the leading odd eigenvalue changes sign along a branch (secant in log mu)."""
+    lead = [max([e.real for e, par in zip(q.eigs, q.parities) if par == "odd"], default=np.nan) for q in pts]
+    for i in range(len(pts) - 1):
+        a, b = lead[i], lead[i + 1]
+        if np.isfinite(a) and np.isfinite(b) and (a > 0 >= b or a <= 0 < b):
+            la, lb = np.log10(pts[i].lam), np.log10(pts[i + 1].lam)
+            return 10 ** (la - a * (lb - la) / (b - a))
+    return None
 
 
 def migrating_branch(S, p, mu_end, max_points=400):
@@ -225,12 +236,27 @@ def _reading_case(args):
         mig_h5 = transient(tag, "options/polarized.opts", extra, N)
         S, p = solver_from(rest_h5, extra, N)
         mus = list(np.round(np.logspace(np.log10(2.5), np.log10(12), 25), 6))
+        rest_eig = p.eigs[0].real
         _, mu_c, _ = rest_pitchfork(S, p, mus)
+        note = ""
+        if S.stopped:
+            # the natural scan lost the rest branch: follow it by arclength (it may fold)
+            lost_at = S.stopped
+            S, p = solver_from(rest_h5, extra, N)
+            arc = S.arclength(p.X, 12.0, ds=0.02, ds_max=0.2, max_points=300, stability=True,
+                              lam_min=0.5, lam_max=12.0, on_stall="stop")
+            mu_c = _odd_crossing(arc)
+            lam = [q.lam for q in arc]
+            nst = sum(1 for q in arc if q.stable)
+            note = (f"rest branch: natural scan lost ({lost_at}); by arclength it reaches mu <= {max(lam):.3f}"
+                    f"{' (fold)' if S.folds else ''} and is stable at {nst} of {len(arc)} points")
         Sm, pm = solver_from(mig_h5, extra, N)
-        res = {"v_b(mu=2.5)": pm.v_b, "stable(mu=2.5)": pm.stable, "rest eig(mu=2.5)": p.eigs[0].real,
+        res = {"v_b(mu=2.5)": pm.v_b, "stable(mu=2.5)": pm.stable, "rest eig(mu=2.5)": rest_eig,
                "mu_c": mu_c}
+        if note:
+            res["note"] = note
         if abs(pm.v_b) < 1e-6:
-            res["note"] = "the polarized run ended at rest"
+            res["note"] = (res.get("note", "") + "; " if "note" in res else "") + "the polarized run ended at rest"
             return label, res, ""
         up, folds = migrating_branch(Sm, pm, 12.0, max_points=300)
         sgn = np.sign(pm.v_b)
@@ -238,6 +264,28 @@ def _reading_case(args):
         res["mu_f"] = max((f["lam"] for f in f_same), default=None)
         res["v_b at fold"] = max(f_same, key=lambda f: f["lam"])["v_b"] if f_same else None
         res["branch end"] = (up[-1].lam, up[-1].v_b)
+        vb = np.array([q.v_b for q in up])
+        cross = [i for i in range(len(up) - 1) if vb[i] * vb[i + 1] < 0]
+        if cross:          # the branch passes v_b = 0: it meets the rest branch (the pitchfork)
+            i = cross[0]
+            res["mu_c (branch)"] = up[i].lam + (up[i + 1].lam - up[i].lam) * vb[i] / (vb[i] - vb[i + 1])
+            if mu_c is None:
+                res["note"] = (res.get("note", "") + "; " if "note" in res else "") + (
+                    f"the migrating branch meets v_b = 0 at mu = {res['mu_c (branch)']:.3f}")
+                if res["mu_f"] and res["mu_f"] > res["mu_c (branch)"]:
+                    # the rest state the branch meets is on another symmetric branch: reach it by
+                    # a long symmetric transient inside (mu_c, mu_f), then locate its pitchfork
+                    mc, mf = res["mu_c (branch)"], res["mu_f"]
+                    mid = round(0.5 * (mc + mf), 4)
+                    h5 = transient(tag + "_mid", "options/symmetric.opts",
+                                   [*extra, "-cell_mu", str(mid), "-cell_t_final", "20000", "-cell_steady_tol", "1e-8"], N)
+                    Sr, pr = solver_from(h5, [*extra, "-cell_mu", str(mid)], N)
+                    pts_r = Sr.natural(pr.X, list(np.round(np.linspace(mid, 0.9 * mc, 16), 5)),
+                                       stability=True, on_fail="stop")
+                    res["mu_c"] = mu_c = _odd_crossing(pts_r)
+                    res["note"] += (f"; a symmetric transient at mu = {mid:g} ends on a rest state "
+                                    f"({'stable' if pr.stable else 'unstable'}, leading eig {pr.eigs[0].real:+.2e}/min)"
+                                    f"{f' whose pitchfork is at mu = {mu_c:.3f}' if mu_c else ''}")
         return label, res, ""
     except Exception as e:
         return label, None, f"{type(e).__name__}: {str(e).splitlines()[0][:120]}"

@@ -1,7 +1,8 @@
 """Regenerate every figure and table under runs/ (one command: `make figures`).
 
 Runs, in order: the simplified-model study, the full-model experiments, the full-model
-readings table and the full-model grid study.  Each script prints its markdown tables;
+readings table, the full-model grid study, the branch and threshold studies and the
+calibration.  Each script prints its markdown tables;
 they are collected in runs/*.md next to the figures.  About 1-1.5 h on 2 cores.
 """
 import os
@@ -16,9 +17,9 @@ STEPS = [("runs/simplified_study.py", "runs/simplified_study.md"),
          ("runs/full_readings.py", "runs/full_readings.md"),
          ("runs/full_grid.py", "runs/full_grid.md"),
          ("runs/full_branches.py", "runs/full_branches/report.md"),
-         ("runs/full_threshold.py", "runs/full_threshold.md")]
-if os.path.exists(os.path.join(ROOT, "runs", "calibrate.py")):
-    STEPS.append(("runs/calibrate.py", "runs/calibration/report.md"))
+         ("runs/full_threshold.py", "runs/full_threshold.md"),
+         # writes runs/calibration/report.md itself; its stdout is the same report
+         ("runs/calibrate.py", "runs/calibration/stdout.log")]
 
 for script, md in STEPS:
     print(f"== {script} -> {md}", flush=True)

@@ -76,7 +76,8 @@ def test_arclength_passes_the_bratu_fold():
 
 def test_arclength_stall_raises_or_stops_with_the_points_so_far():
     """A corrector that cannot converge (no Newton iterations allowed) halves the step to
-    below ds_min: on_stall='raise' raises, 'stop' keeps the points and says why."""
+    below ds_min: on_stall='raise' raises, 'stop' keeps the points and says why; the same
+    for natural continuation (on_fail), also past the Bratu fold where no solution exists."""
     from petsccell.continuation import ContinuationError
     m = Bratu(SimpleNamespace(N=32, lam=0.5), PETSc.COMM_SELF, steady=True)
     X = m.createGlobalVec()
@@ -92,6 +93,13 @@ def test_arclength_stall_raises_or_stops_with_the_points_so_far():
     S.set_param(0.5)
     pts = S.arclength(p0.X, 2.0, ds=0.2, on_stall="stop")
     assert len(pts) == 1 and pts[0].lam == pytest.approx(0.5) and "step size below" in S.stopped
+    # natural continuation: the first solve already fails
+    with pytest.raises(ContinuationError):
+        S.natural(p0.X, [0.6, 0.7])
+    assert S.natural(p0.X, [0.6, 0.7], on_fail="stop") == [] and "lam = 0.6" in S.stopped
+    S.max_it = 25
+    pts = S.natural(p0.X, [0.6, 0.7, 5.0], on_fail="stop")   # no steady state beyond the fold (3.51)
+    assert [p.lam for p in pts] == [0.6, 0.7] and "lam = 5" in S.stopped
 
 
 def test_direct_solve_equals_converged_transient_simplified():
