@@ -39,6 +39,12 @@ def start_state(P):
         X = m.createGlobalVec()
         m.scatter_from(f, g, X)
         _say(f"start: the last record of {P.restart}")
+        # no time integration from a restart: the options file's -ts_* settings are
+        # legitimately unused here; mark them read so PETSc does not warn about them
+        opts = PETSc.Options()
+        for k in opts.getAll():
+            if k.startswith("ts_"):
+                opts.getString(k, "")
         return m, X
     extra = {"output": "", "plot": False}
     if "steady_tol" not in P.explicit:
