@@ -47,7 +47,7 @@ def main():
     rows = []
     curves = {}
     for label, extra in (("continue (with eigenvalues)", []), ("continue (no eigenvalues)", ["-cell_cont_stability", "0"])):
-        wall, npts = 0.0, 0
+        wall = 0.0
         pts = []
         for end in ("0.01", "20"):
             stem = os.path.join(tmp, f"c{len(rows)}_{end}")

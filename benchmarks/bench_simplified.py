@@ -26,6 +26,7 @@ import time
 HERE = os.path.dirname(os.path.abspath(__file__))
 ROOT = os.path.dirname(HERE)
 sys.path.insert(0, ROOT)
+from petsccell.provenance import code_state, machine  # noqa: E402
 PETSCCELL = os.path.join(ROOT, ".venv", "bin", "petsccell")
 MPIEXEC = ["mpiexec", "--allow-run-as-root"]
 BASE = {"Adh0": 3.0, "Arp0": 10.0, "t_final": 1500.0, "output_dt": 2.0, "progress": 0.0}
@@ -149,21 +150,6 @@ def log_view_lines(out):
                 continue
     m = re.search(r"Time \(sec\):\s+(\S+)", out)
     return res, (float(m.group(1)) if m else float("nan"))
-
-
-def code_state():
-    head = subprocess.run(["git", "rev-parse", "--short", "HEAD"], capture_output=True, text=True,
-                          cwd=ROOT).stdout.strip()
-    dirty = subprocess.run(["git", "status", "--short", "--", "petsccell"], capture_output=True, text=True,
-                           cwd=ROOT).stdout.split("\n")
-    dirty = [l[3:] for l in dirty if l.strip()]
-    return f"petsccell at git {head}" + (f" + uncommitted changes in {', '.join(dirty)}" if dirty else "")
-
-
-def machine():
-    un = subprocess.run(["uname", "-a"], capture_output=True, text=True).stdout.strip()
-    npr = subprocess.run(["nproc"], capture_output=True, text=True).stdout.strip()
-    return un, npr
 
 
 def main():

@@ -481,7 +481,6 @@ class StencilDAE:
             if own:
                 hk = h_rel * max(abs(x0[k - lo]), sc[k - lo])
             hk = self.mpi.bcast(hk if own else None, root=self._owner(k))
-            cols = []
             for sgn, Fv in ((1.0, Fp), (-1.0, Fm)):
                 X.copy(Xp)
                 Xdot.copy(Xdp)

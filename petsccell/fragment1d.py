@@ -83,7 +83,6 @@ class Fragment1D(StencilDAE):
         -cell_perturb_sym (a central bump: the paper's unpolarized initial condition);
         all other fields at their homogeneous values, velocities and pressure 0."""
         P, e = self.P, self.eq
-        x = np.append(self.x_cells(), P.L)            # last entry: inert slot of point N
         f = {}
         for fl in self.fields:
             f[fl.name] = np.full(self.npts, float(e.get(fl.name, 0.0)))

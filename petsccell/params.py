@@ -13,7 +13,7 @@ Units throughout: um (micrometre), min, uM (micromolar), Pa.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from types import SimpleNamespace
 
 

@@ -10,7 +10,6 @@ PETSc option on the command line or in an options file wins:
 """
 from __future__ import annotations
 
-import math
 import time
 
 import numpy as np
@@ -113,7 +112,7 @@ class Simulation:
 
     # -------------------------------------------------------------------- run ----
     def run(self, X=None):
-        P, m = self.P, self.model
+        m = self.model
         ts = self.make_ts()
         if X is None:
             X = self.initial()
@@ -178,7 +177,6 @@ class Simulation:
         ts.setMaxTime(t_end)
 
     def stats(self, ts, X):
-        snes = ts.getSNES()
         g = m_globals = self.model._globals(X)
         return {"wall_time": time.perf_counter() - self._t_wall0, "steps": ts.getStepNumber(),
                 "rejected_steps": ts.getStepRejections(), "snes_failures": ts.getSNESFailures(),

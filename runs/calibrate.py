@@ -22,9 +22,7 @@ from __future__ import annotations
 import argparse
 import csv
 import json
-import math
 import os
-import platform
 import subprocess
 import sys
 import time
@@ -173,13 +171,11 @@ def main():
     free_names = a.free.split(",") if a.free else ([f.name for f in T["free"]] or DEFAULT_FREE)
     by_name = {f.name: f for f in T["free"]}
     free = [by_name[n] if n in by_name else C.free_from_spec(n) for n in free_names]
-    rev = subprocess.run(["git", "rev-parse", "--short", "HEAD"], cwd=ROOT, capture_output=True, text=True).stdout.strip()
-    dirty = subprocess.run(["git", "status", "--porcelain", "petsccell"], cwd=ROOT, capture_output=True,
-                           text=True).stdout.strip()
+    from petsccell.provenance import code_state, machine
+    un, npr = machine()
     out(f"# Calibration of the full model — {time.strftime('%Y-%m-%d %H:%M UTC', time.gmtime())}")
     out()
-    out(f"- machine: `{' '.join(platform.uname())}`, nproc = {os.cpu_count()}, PETSc "
-        f"{'.'.join(map(str, PETSc.Sys.getVersion()))}, git {rev}{' (petsccell/ has uncommitted edits)' if dirty else ''}")
+    out(f"- machine: `{un}`, nproc = {npr}, PETSc {'.'.join(map(str, PETSc.Sys.getVersion()))}, {code_state()}")
     out(f"- command: `.venv/bin/python runs/calibrate.py {' '.join(sys.argv[1:])}`")
     out(f"- targets: `{os.path.relpath(a.targets, ROOT)}` ({len(T['points'])} points, sigma_mode "
         f"{T['sigma_mode']}); base: `{os.path.relpath(opts_file, ROOT)}` + `{' '.join(extra)}` (N = {P.N})")

@@ -30,6 +30,8 @@ from concurrent.futures import ProcessPoolExecutor
 
 import numpy as np
 
+from petsccell.provenance import write_rows
+
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 sys.path.insert(0, ROOT)
 OUT = os.path.join(ROOT, "runs", "full_branches")
@@ -311,10 +313,7 @@ def study_readings(N, jobs):
               f"{r['rest eig(mu=2.5)']:+.2e} | {fmt(mc)} | {fmt(mf)} | {win} | {fmt(r.get('v_b at fold'), '%+.5f')} |"
               + (f" {r['note']}" if "note" in r else ""))
         rows.append({"reading": label, **{k: v for k, v in r.items() if not isinstance(v, tuple)}})
-    with open(os.path.join(OUT, "readings.csv"), "w", newline="") as fh:
-        w = csv.DictWriter(fh, fieldnames=sorted({k for r in rows for k in r}))
-        w.writeheader()
-        w.writerows(rows)
+    write_rows(os.path.join(OUT, "readings.csv"), rows)
 
 
 # ------------------------------------------------------------------- Adh0, Arp0 ----

@@ -9,7 +9,6 @@ successive differences.  Writes runs/full_grid.csv.
 from __future__ import annotations
 
 import argparse
-import csv
 import os
 import platform
 import subprocess
@@ -18,6 +17,8 @@ from concurrent.futures import ThreadPoolExecutor
 
 import h5py
 import numpy as np
+
+from petsccell.provenance import write_rows
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 OUT = os.path.join(ROOT, "runs", "full_grid")
@@ -67,10 +68,7 @@ def main():
         for r in rows:
             if r["rc"] != 0:
                 print(f"| {r['N']} | failed (exit {r['rc']}) |")
-    with open(os.path.join(ROOT, "runs", "full_grid.csv"), "w", newline="") as fh:
-        w = csv.DictWriter(fh, fieldnames=sorted({k for r in res for k in r}))
-        w.writeheader()
-        w.writerows(res)
+    write_rows(os.path.join(ROOT, "runs", "full_grid.csv"), res)
 
 
 if __name__ == "__main__":

@@ -13,13 +13,14 @@ speed.  Prints a markdown table; writes runs/full_readings.csv.
 from __future__ import annotations
 
 import argparse
-import csv
 import os
 import platform
 import time
 from concurrent.futures import ProcessPoolExecutor
 
 import numpy as np
+
+from petsccell.provenance import write_rows
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 OUT = os.path.join(ROOT, "runs", "full_readings")
@@ -104,10 +105,7 @@ def main():
             if rr["rc"] == 0 else (rr["msg"], "", "")
         mig = (f"{mm['v_b_final']:+.4f}", f"{mm['v_b_drift_last100']:+.2e}") if mm["rc"] == 0 else (mm["msg"], "")
         print(f"| {lab} | {rest[0]} | {rest[1]} | {rest[2]} | {mig[0]} | {mig[1]} |")
-    with open(os.path.join(ROOT, "runs", "full_readings.csv"), "w", newline="") as fh:
-        w = csv.DictWriter(fh, fieldnames=sorted({k for r in res for k in r}))
-        w.writeheader()
-        w.writerows(res)
+    write_rows(os.path.join(ROOT, "runs", "full_readings.csv"), res)
 
 
 if __name__ == "__main__":

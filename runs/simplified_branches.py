@@ -79,7 +79,6 @@ def main():
             draw_branch(ax[j], lam, np.abs([q.v_b for q in pts]), [q.stable for q in pts], col, f"N = {N}")
             for f in folds:
                 ax[j].plot(f["lam"], abs(f["v_b"]), "rx")
-            rl = [q.lam for q in rest]
             unst = [q.lam for q in rest if q.stable is False]
             print(f"\n## {name}, N = {N} ({len(pts)} + {len(rest)} points, {wall:.1f} s)\n")
             print(f"- migrating branch over {name} in [{lam.min():.4g}, {lam.max():.4g}]; folds: "

@@ -23,7 +23,6 @@ import datetime
 import multiprocessing as mp
 import os
 import platform
-import subprocess
 import sys
 import time
 
@@ -38,6 +37,7 @@ HERE = os.path.dirname(os.path.abspath(__file__))
 ROOT = os.path.dirname(HERE)
 OUT = os.path.join(HERE, "simplified_study")
 sys.path.insert(0, ROOT)
+from petsccell.provenance import code_state, machine  # noqa: E402
 
 RUN = {"N": 200, "t_final": 20000.0, "steady_tol": 1e-8, "output_dt": 10.0, "progress": 0.0}
 PRINTED = {"R_scale": "printed", "kappa": "table", "psi_form": "exp", "psi_scale": "table"}
@@ -400,23 +400,6 @@ def write_csv(path, header, rows):
         w = csv.writer(fh)
         w.writerow(header)
         w.writerows(rows)
-
-
-def code_state():
-    """git HEAD of the repository and the petsccell files modified in the working tree."""
-    head = subprocess.run(["git", "rev-parse", "--short", "HEAD"], capture_output=True, text=True,
-                          cwd=ROOT).stdout.strip()
-    dirty = subprocess.run(["git", "status", "--short", "--", "petsccell"], capture_output=True, text=True,
-                           cwd=ROOT).stdout.split("\n")
-    dirty = [l[3:] for l in dirty if l.strip()]
-    return f"petsccell at git {head}" + (f" + uncommitted changes in {', '.join(dirty)}" if dirty else "")
-
-
-def machine():
-    un = subprocess.run(["uname", "-a"], capture_output=True, text=True).stdout.strip()
-    env = {k: v for k, v in os.environ.items() if k != "OMP_NUM_THREADS"}   # nproc honours it
-    npr = subprocess.run(["nproc"], capture_output=True, text=True, env=env).stdout.strip()
-    return un, npr
 
 
 # ------------------------------------------------------------------------------- plots ----

@@ -1,7 +1,6 @@
 """Test utilities: model construction, random admissible states, short runs."""
 import os
 import subprocess
-import sys
 
 import numpy as np
 from petsc4py import PETSc

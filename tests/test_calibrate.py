@@ -34,16 +34,19 @@ def _calibration(state, free, points, **kw):
     return C.Calibration(sm, Xs, free, points, **kw)
 
 
+def _sensitivity_vs_fd(state, free, pts, v_min):
+    """(J from steady-state sensitivities, J from re-solved finite differences) at x0."""
+    cal = _calibration(state, free, pts)
+    ev = cal.evaluate(cal.x0)
+    assert all(s == "ok" for s in ev.status) and np.all(ev.v > v_min)
+    return cal.jacobian(cal.x0), cal.fd_jacobian(cal.x0, h=1e-4)
+
+
 def test_sensitivity_jacobian_matches_finite_differences_simplified(simplified_state):
     free = [C.FreeParameter("kappa", ("kappa",), math.log10(0.5), 0.0, -0.05),
             C.FreeParameter("mu", ("mu",), -0.5, 0.5, 0.05)]
     pts = [C.TargetPoint({"Adh0": a}, 0.02, 0.002, f"Adh0={a}") for a in (1.0, 3.0)]
-    cal = _calibration(simplified_state, free, pts)
-    x = cal.x0
-    ev = cal.evaluate(x)
-    assert all(s == "ok" for s in ev.status) and np.all(ev.v > 1e-3)
-    J = cal.jacobian(x)
-    Jfd = cal.fd_jacobian(x, h=1e-4)
+    J, Jfd = _sensitivity_vs_fd(simplified_state, free, pts, 1e-3)
     assert np.all(np.abs(J) > 1e-3)
     assert np.max(np.abs(J - Jfd)) <= 1e-4 * np.max(np.abs(Jfd)) + 1e-8
 
@@ -52,12 +55,7 @@ def test_sensitivity_jacobian_matches_finite_differences_full(full_state):
     free = [C.free_from_spec("mu"), C.free_from_spec("theta_in"),
             C.FreeParameter("kappa", ("kappa",), math.log10(0.5), 0.0, -0.05)]
     pts = [C.TargetPoint({"Adh0": a, "Arp0": 10.0}, 0.1, 0.01, f"Adh0={a}") for a in (1.0, 3.0)]
-    cal = _calibration(full_state, free, pts)
-    x = cal.x0
-    ev = cal.evaluate(x)
-    assert all(s == "ok" for s in ev.status) and np.all(ev.v > 1e-2)
-    J = cal.jacobian(x)
-    Jfd = cal.fd_jacobian(x, h=1e-4)
+    J, Jfd = _sensitivity_vs_fd(full_state, free, pts, 1e-2)
     # piecewise-smooth model (upwinding, tip complementarity): agreement to FD truncation
     assert np.max(np.abs(J - Jfd)) <= 2e-3 * np.max(np.abs(Jfd))
 

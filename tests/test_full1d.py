@@ -2,7 +2,6 @@
 complementarity, symmetry."""
 import numpy as np
 import pytest
-from petsc4py import PETSc
 
 from helpers import model, random_state, rel_frob, simulate
 

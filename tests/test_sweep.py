@@ -6,10 +6,9 @@ import signal
 import subprocess
 import time
 
-import numpy as np
 import pytest
 
-from helpers import MPIEXEC, PETSCCELL, ROOT, clean_env, run_cli
+from helpers import PETSCCELL, ROOT, clean_env, run_cli
 
 ARGS = ["sweep", "-cell_N", "80", "-cell_t_final", "600", "-cell_output_dt", "50", "-cell_perturb_amp", "0.3",
         "-cell_sweep", "Adh0"]
