@@ -24,6 +24,15 @@ class Field:
 
 
 @dataclass(frozen=True)
+class Observable:
+    """A scalar a model computes from a state (``Model.observables``): what drivers,
+    output, sweeps and continuation report."""
+    name: str
+    unit: str
+    meaning: str
+
+
+@dataclass(frozen=True)
 class Global:
     name: str
     unit: str

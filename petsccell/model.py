@@ -1,0 +1,84 @@
+"""What a model is: declarations, a grid and a residual; no PETSc (docs/architecture.md).
+
+The DAE core (``petsccell.dae.DAE``) joins a model with the layout of its grid and does
+everything else: assembly of the residual and of its exact Jacobian, callbacks, FD check,
+field splits, algebraic and steady solves.  Drivers use a model's observables.
+"""
+from __future__ import annotations
+
+
+class Model:
+    """Base class of the configurations (1-D fragments, 2-D cell).
+
+    Subclasses set the declarations (class attributes or in ``__init__``) and implement
+    ``grid``, ``residual``, ``initial_fields``, ``field_scales``, ``observables``; the rest
+    has defaults."""
+
+    name = ""
+    FIELDS: tuple = ()
+    GLOBALS: tuple = ()
+    CONSERVED: tuple = ()
+    OBSERVABLES: tuple = ()
+    headline = ""
+
+    def __init__(self, P):
+        self.P = P
+
+    # ------------------------------------------------------------- required ----
+    def grid(self):  # pragma: no cover - abstract
+        raise NotImplementedError
+
+    def residual(self, t, U, Ud):  # pragma: no cover - abstract
+        """(rows, grows): rows[field] over the owned points, grows[global] the per-point
+        contributions to each global row (the core sums them)."""
+        raise NotImplementedError
+
+    def initial_fields(self):  # pragma: no cover - abstract
+        """(fields, globals): natural-order arrays per field (its location's shape)."""
+        raise NotImplementedError
+
+    def field_scales(self):  # pragma: no cover - abstract
+        raise NotImplementedError
+
+    def observables(self, f, g):  # pragma: no cover - abstract
+        """Scalar observables (name -> float) of a state given as natural-order arrays."""
+        raise NotImplementedError
+
+    # ------------------------------------------------------------- defaults ----
+    def conserved_quantities(self):
+        return self.CONSERVED
+
+    def admissible(self, U):
+        """True if the owned unknowns are admissible (a Newton trial state may be refused)."""
+        return True
+
+    def weights(self, U):
+        """Quadrature weights of the owned points for integrals of cell fields."""
+        raise NotImplementedError(f"{type(self).__name__} has no quadrature weights")
+
+    def diagnostic_layout(self):
+        return {}
+
+    def diagnostics(self, f, g):
+        return {}
+
+    def coordinates(self):
+        return {}
+
+    def breakpoints(self):
+        return []
+
+    def at_breakpoint(self, t, f, g):
+        """State change at a protocol switch time t: (f, g, message) or None."""
+        return None
+
+    def indicators(self, f, g):
+        """Further scalar indicators for sweep tables (default: none)."""
+        return {}
+
+    def with_params(self, P):
+        """The same configuration with another parameter set."""
+        return type(self)(P)
+
+    def observable_names(self):
+        return [o.name for o in self.OBSERVABLES]
