@@ -8,7 +8,8 @@ The start state is the last record of ``-cell_restart`` or, without it, the end 
 transient run to the steady criterion (defaults -cell_steady_tol 1e-8, -cell_t_final 20000
 unless given).  ``solve`` writes the steady state as a one-record run file (usable as a
 restart and by ``petsccell plot``); ``continue`` writes <stem>.csv/.h5/.png with one row
-per branch point (parameter, v_b, stability, leading eigenvalue, fold flag, indicators).
+per branch point (parameter, the model's headline observable, stability, leading
+eigenvalue, fold flag, indicators).
 """
 from __future__ import annotations
 
@@ -21,7 +22,7 @@ from petsc4py import PETSc
 
 from . import params as prm
 from .continuation import SteadySolver, steady_model_from
-from .models import MODELS
+from .models import make
 from .run import Simulation, run_attributes
 
 
@@ -34,10 +35,10 @@ def start_state(P):
     """(transient model, X): the restart record, or a transient run to the steady criterion."""
     if P.restart:
         from .output import read_state
-        m = MODELS[P.model](P, PETSc.COMM_WORLD)
+        m = make(P, PETSc.COMM_WORLD)
         f, g = read_state(P.restart, m)
         X = m.createGlobalVec()
-        m.scatter_from(f, g, X)
+        m.scatter(f, g, X)
         _say(f"start: the last record of {P.restart}")
         # no time integration from a restart: the options file's -ts_* settings are
         # legitimately unused here; mark them read so PETSc does not warn about them
@@ -54,8 +55,9 @@ def start_state(P):
     Q = prm.with_values(P, **extra)
     sim = Simulation(Q)
     st = sim.run()
+    head = sim.model.model.headline
     _say(f"start: transient to t = {st['final_t']:.6g} min ({'steady' if sim.steady else 'not steady'}), "
-         f"v_b = {st['final_v_b']:+.6e} um/min, {st['steps']} steps")
+         f"{head} = {st['final_' + head]:+.6e}, {st['steps']} steps")
     return sim.model, sim.X
 
 
@@ -73,12 +75,12 @@ def solve_steady(P, argv):
     S = SteadySolver(sm)
     p = S.solve(Xs)
     S.classify(p)
-    g = sm._globals(p.X)
+    g = sm.globals_of(p.X)
     out = P.output or os.path.join("runs", f"steady_{P.model}.h5")
     Xt = m.createGlobalVec()
     m.copy_state_from(sm, p.X, Xt)
     _write_state(m, Xt, out, P, argv)
-    _say(f"steady state: v_b = {p.v_b:+.9e} um/min after {p.newton_its} Newton iterations"
+    _say(f"steady state: {p.headline} = {p.value:+.9e} after {p.newton_its} Newton iterations"
          + "".join(f", {k} = {v:.3e}" for k, v in g.items() if k.startswith("q_")))
     _say("  " + _eig_text(p))
     _say(f"  indicators: " + ", ".join(f"{k} = {v:.4g}" for k, v in sm.indicators(p.X).items()))
@@ -92,7 +94,7 @@ def _write_state(m, X, path, P, argv):
     if m.rank == 0:
         w = RunWriter(path, m, run_attributes(P, argv), ())
         f, g = data
-        w.write(0.0, f, g, m.diagnostics(f, g))
+        w.write(0.0, f, g, m.model.observables(f, g), m.model.diagnostics(f, g))
         w.finish({})
         w.close()
 
@@ -113,10 +115,10 @@ def continue_branch(P, argv):
     start = S.solve(Xs)
     stab = P.cont_stability
     _say(f"branch in {name} from {prm.input_value(P, name):g} to {P.cont_to:g}"
-         f"{' (log10)' if P.cont_log else ''}: start v_b = {start.v_b:+.6e} um/min")
+         f"{' (log10)' if P.cont_log else ''}: start {start.headline} = {start.value:+.6e}")
 
     def monitor(q):
-        _say(f"  {name} = {q.lam:12.6g}  v_b = {q.v_b:+.6e}  Newton {q.newton_its}"
+        _say(f"  {name} = {q.lam:12.6g}  {q.headline} = {q.value:+.6e}  Newton {q.newton_its}"
              + (f"  {'stable' if q.stable else 'unstable'} ({q.eigs[0].real:+.2e}/min)" if q.stable is not None
                 else "") + ("  FOLD" if q.fold else ""))
 
@@ -127,7 +129,7 @@ def continue_branch(P, argv):
         write_branch(stem, name, pts, S.folds, argv, stopped=S.stopped)
     wall = time.perf_counter() - t0
     for f in S.folds:
-        _say(f"fold at {name} = {f['lam']:.6g}, v_b = {f['v_b']:+.6e} um/min")
+        _say(f"fold at {name} = {f['lam']:.6g}, {start.headline} = {f['obs'][start.headline]:+.6e}")
     if S.stopped:
         _say(f"branch stopped before {name} = {P.cont_to:g}: {S.stopped} (the points computed are written)")
     _say(f"{len(pts)} points, {S.counters['newton']} Newton iterations, {wall:.1f} s; written {stem}.csv/.h5/.png")
@@ -137,12 +139,14 @@ def continue_branch(P, argv):
 def write_branch(stem, name, pts, folds, argv, stopped=None):
     os.makedirs(os.path.dirname(os.path.abspath(stem)), exist_ok=True)
     keys = sorted({k for q in pts for k in q.indicators})
-    cols = [name, "v_b", "stable", "eig_re", "eig_im", "fold", "newton_its"] + keys
+    head = pts[0].headline if pts else "headline"
+    obs = [k for k in (pts[0].obs if pts else {}) if k != head]
+    cols = [name, head, "stable", "eig_re", "eig_im", "fold", "newton_its"] + obs + keys
     rows = []
     for q in pts:
         e = q.eigs[0] if len(q.eigs) else complex(np.nan, np.nan)
-        rows.append([q.lam, q.v_b, "" if q.stable is None else int(q.stable), e.real, e.imag, int(q.fold),
-                     q.newton_its] + [q.indicators.get(k, np.nan) for k in keys])
+        rows.append([q.lam, q.value, "" if q.stable is None else int(q.stable), e.real, e.imag, int(q.fold),
+                     q.newton_its] + [q.obs.get(k, np.nan) for k in obs] + [q.indicators.get(k, np.nan) for k in keys])
     with open(stem + ".csv", "w", newline="") as fh:
         w = csv.writer(fh)
         w.writerow(cols)
@@ -152,7 +156,7 @@ def write_branch(stem, name, pts, folds, argv, stopped=None):
         for j, c in enumerate(cols):
             f.create_dataset(c, data=np.array([np.nan if r[j] == "" else float(r[j]) for r in rows]))
         f.create_dataset("folds/" + name, data=np.array([fo["lam"] for fo in folds]))
-        f.create_dataset("folds/v_b", data=np.array([fo["v_b"] for fo in folds]))
+        f.create_dataset("folds/" + head, data=np.array([fo["obs"][head] for fo in folds]))
         f.attrs["command_line"] = " ".join(argv)
         f.attrs["stopped"] = stopped or ""
     plot_branch(stem + ".png", name, pts, folds)
@@ -179,14 +183,15 @@ def plot_branch(png, name, pts, folds, ax=None, label=None, color="k"):
     if own:
         fig, ax = plt.subplots(figsize=(6.5, 4.2))
     lam = np.array([q.lam for q in pts])
-    vb = np.array([q.v_b for q in pts])
-    draw_branch(ax, lam, vb, [q.stable for q in pts], color, label)
+    val = np.array([q.value for q in pts])
+    head = pts[0].headline if pts else ""
+    draw_branch(ax, lam, val, [q.stable for q in pts], color, label)
     for f in folds:
-        ax.plot(f["lam"], f["v_b"], "rx", ms=9)
+        ax.plot(f["lam"], f["obs"][head], "rx", ms=9)
     if lam.min() > 0 and lam.max() / lam.min() > 50:
         ax.set_xscale("log")
     ax.set_xlabel(name)
-    ax.set_ylabel("v_b [um/min]")
+    ax.set_ylabel(head)
     ax.axhline(0, color="0.8", lw=0.7)
     if own:
         ax.set_title("steady states (solid: stable, dashed: unstable, x: fold)", fontsize=9)

@@ -140,8 +140,8 @@ def load_targets(path):
     if sm not in ("absolute", "relative"):
         raise ValueError(f"{path}: sigma_mode must be 'absolute' or 'relative'")
     q = d.get("quantity", "abs_v_b")
-    if q not in ("abs_v_b", "v_b"):
-        raise ValueError(f"{path}: quantity must be 'abs_v_b' or 'v_b'")
+    if not isinstance(q, str) or not q.strip():
+        raise ValueError(f"{path}: quantity must name a global unknown of the model, optionally as abs_<name>")
     return {"description": d.get("description", ""), "base": base, "points": pts,
             "checks": list(d.get("checks", [])), "free": [free_from_spec(f) for f in d.get("free", [])],
             "sigma_mode": sm, "quantity": q, "path": os.path.abspath(path), "dir": root}
@@ -172,7 +172,7 @@ def build_params(options_file=None, extra=(), root=None):
 class Evaluation:
     x: np.ndarray
     r: np.ndarray
-    v: np.ndarray                    # |v_b| (or v_b) per point; nan where failed
+    v: np.ndarray                    # the target quantity per point (e.g. |v_b|); nan where failed
     status: list                     # 'ok' | 'lost' | 'failed' per point
     newton_its: list = field(default_factory=list)
     solves: list = field(default_factory=list)     # Newton solves used per point (1: direct)
@@ -211,6 +211,11 @@ class Calibration:
         self.base = {p: _params.input_value(self.P0, p) for p in names}
         self.sigma_mode = sigma_mode
         self.quantity = quantity
+        self.q_abs = quantity.startswith("abs_")
+        self.q_name = quantity[4:] if self.q_abs else quantity
+        if self.q_name not in steady_model.gidx:
+            raise ValueError(f"calibration quantity '{quantity}': '{self.q_name}' is not a global unknown of "
+                             f"the model ({', '.join(g.name for g in steady_model.model.GLOBALS)})")
         self.v_min = v_min
         self.penalty = penalty
         self.homotopy_max = homotopy_max
@@ -221,7 +226,7 @@ class Calibration:
         self.lo = np.array([f.lo for f in self.free])
         self.hi = np.array([f.hi for f in self.free])
         self.x0 = np.array([f.x0 for f in self.free])
-        self.iv_b = steady_model.global_index("v_b")
+        self.iq = steady_model.global_index(self.q_name)
         start_vals = {p: _params.input_value(self.P0, p) for p in self._point_param_names()}
         start_vals.update(self.base)
         self.X = [X.copy() for _ in self.points]
@@ -263,7 +268,7 @@ class Calibration:
         conserved totals per ``self.totals``."""
         self.m.P = _params.with_values(self.P0, **vals)
         if self.totals == "equilibrium" and self.m.conserved:
-            eq = type(self.m).homogeneous_equilibrium(self.m.P)
+            eq = type(self.m.model).homogeneous_equilibrium(self.m.P)
             for c in self.m.conserved:
                 self.m.targets[c.name] = self.m.P.L * sum(eq[f] for f in c.fields)
         else:
@@ -279,11 +284,14 @@ class Calibration:
         except (ContinuationError, _params.ParamError, FloatingPointError):
             return None
 
+    def _q(self, p):
+        return self.m.globals_of(p.X)[self.q_name]
+
     def _v(self, p):
-        return abs(p.v_b) if self.quantity == "abs_v_b" else p.v_b
+        return abs(self._q(p)) if self.q_abs else self._q(p)
 
     def _lost(self, p, i):
-        return abs(p.v_b) < self.v_min and abs(self.points[i].target) >= self.v_min
+        return abs(self._q(p)) < self.v_min and abs(self.points[i].target) >= self.v_min
 
     @staticmethod
     def _interp(a, b, s):
@@ -449,7 +457,7 @@ class Calibration:
             self._dF_dx(X, x, i, k, Fk)
             self.set_values(self.values(x, i))
             self.S.ksp.solve(Fk, z)
-            d[k] = -z.getValue(self.iv_b)
+            d[k] = -z.getValue(self.iq)
         Fk.destroy()
         z.destroy()
         return d
@@ -465,14 +473,11 @@ class Calibration:
             if ev.status[i] != "ok":
                 continue
             dv = self.state_sensitivities(ev.x, i)
-            vb = self.vals_v_b(i)
-            sgn = (1.0 if vb >= 0 else -1.0) if self.quantity == "abs_v_b" else 1.0
+            q = self.m.globals_of(self.X[i])[self.q_name]
+            sgn = (1.0 if q >= 0 else -1.0) if self.q_abs else 1.0
             Jr[i] = sgn * dv / pt.sigma
         self._jcache = (ev, Jr.copy())
         return Jr
-
-    def vals_v_b(self, i):
-        return self.m._globals(self.X[i])["v_b"]
 
     def fd_jacobian(self, x, h=1e-4):
         """dr/dx by central differences of the re-solved residuals (for checks)."""
@@ -613,13 +618,13 @@ def from_run(P, h5, free, points, comm=None, **kw):
     parameters P (its N and model must match the file)."""
     from petsc4py import PETSc
     from .continuation import steady_model_from
-    from .models import MODELS
+    from .models import make
     from .output import read_state
     comm = comm or PETSc.COMM_SELF
-    m = MODELS[P.model](P, comm)
+    m = make(P, comm)
     f, g = read_state(h5, m)
     X = m.createGlobalVec()
-    m.scatter_from(f, g, X)
+    m.scatter(f, g, X)
     sm, Xs = steady_model_from(m, X)
     X.destroy()
     return Calibration(sm, Xs, free, points, **kw)

@@ -150,16 +150,20 @@ def _steady_commands(cmd, P, argv, rank):
 
 
 def _sweep_summary(P, rows):
-    print(f"\n{P.sweep:>12s} {'v_b (transient)':>16s} {'v_b (direct)':>14s} {'steady':>6s} {'stable':>6s} "
-          f"{'|F_c| rear':>10s} {'|F_c| tip':>10s} {'c_sa rear':>10s} {'c_sa tip':>10s}")
+    head = next((r["headline"] for r in rows if r.get("headline")), "headline")
+    ind = []
+    for r in rows:
+        ind += [k for k in (r.get("indicators") or {}) if k not in ind]
+    print(f"\n{P.sweep:>12s} {head + ' (transient)':>16s} {head + ' (direct)':>14s} {'steady':>6s} {'stable':>6s} "
+          + " ".join(f"{k:>10s}" for k in ind))
     for r in rows:
         if r["status"] != "ok":
             print(f"{r['value']:12.6g}  FAILED: {r['message']}")
             continue
         f = lambda x, fmt: (fmt % x) if x is not None else "-"
-        print(f"{r['value']:12.6g} {r['v_b']:+16.6e} {f(r['v_b_direct'], '%+14.6e'):>14s} "
-              f"{str(bool(r['steady'])):>6s} {str(r['stable']):>6s} {r['Fc_rear']:10.3e} {r['Fc_tip']:10.3e} "
-              f"{r['csa_rear']:10.4g} {r['csa_tip']:10.4g}")
+        print(f"{r['value']:12.6g} {r['head']:+16.6e} {f(r['head_direct'], '%+14.6e'):>14s} "
+              f"{str(bool(r['steady'])):>6s} {str(r['stable']):>6s} "
+              + " ".join(f"{(r.get('indicators') or {}).get(k, float('nan')):10.4g}" for k in ind))
 
 
 def _petsc_message(e):
@@ -173,10 +177,11 @@ def _petsc_message(e):
 
 def _summary(sim, s, out):
     rec = sim.records
-    vbs = [v for _, v in rec]
-    vmax = max(abs(v) for v in vbs) if vbs else float("nan")
-    print(f"done: t = {s['final_t']:.6g} min, final v_b = {s['final_v_b']:+.6e} um/min "
-          f"(max |v_b| = {vmax:.3e})")
+    head = sim.model.model.headline
+    vals = [v for _, v in rec]
+    vmax = max(abs(v) for v in vals) if vals else float("nan")
+    print(f"done: t = {s['final_t']:.6g} min, final {head} = {s['final_' + head]:+.6e} "
+          f"(max |{head}| = {vmax:.3e})")
     print(f"  steps {s['steps']} (rejected {s['rejected_steps']}, SNES failures {s['snes_failures']}), "
           f"Newton its {s['newton_its']}, linear its {s['linear_its']}, "
           f"residuals {s['residual_evals']}, Jacobians {s['jacobian_evals']}")

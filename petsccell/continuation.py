@@ -1,7 +1,7 @@
 """Steady (travelling-wave) states in the cell frame and their continuation.
 
 A migrating fragment of fixed length is a steady state of the DAE in its own frame with
-the speed v_b an unknown:  F(U, 0; lambda) = 0  (all rows; for conserved quantities the
+its speed (a global unknown) an unknown:  F(U, 0; lambda) = 0  (all rows; for conserved quantities the
 multiplier rows of ``fields.Conserved`` make the system square).  ``SteadySolver`` solves
 it with Newton (LU), continues it in a parameter lambda (any -cell_ parameter, optionally
 in log10) by natural-parameter or pseudo-arclength continuation with step control, detects
@@ -31,7 +31,7 @@ class ContinuationError(RuntimeError):
 @dataclass
 class Point:
     lam: float                  # the parameter value (not its log)
-    v_b: float
+    obs: dict                   # the model's observables at this state
     X: object                   # PETSc Vec (steady-mode layout)
     newton_its: int
     tangent_l: float = float("nan")
@@ -41,10 +41,16 @@ class Point:
     parities: list = field(default_factory=list)   # 'odd'/'even' of each of eigs
     fold: bool = False
     indicators: dict = field(default_factory=dict)
+    headline: str = ""          # name of the model's headline observable
+
+    @property
+    def value(self):
+        """The headline observable (1-D: v_b)."""
+        return self.obs.get(self.headline, float("nan"))
 
 
 class SteadySolver:
-    """Newton and continuation for the steady states of a steady-mode model."""
+    """Newton and continuation for the steady states of a steady-mode DAE."""
 
     def __init__(self, model, param=None, log=False, tol=1e-9, max_it=25, comm=None):
         if not model.steady:
@@ -56,10 +62,10 @@ class SteadySolver:
         self.tol = tol
         self.max_it = max_it
         self.J = model.matrix().duplicate()
+        from . import solvers
         self.ksp = PETSc.KSP().create(comm=model.comm)
         self.ksp.setOptionsPrefix("steady_")
-        self.ksp.setType(PETSc.KSP.Type.PREONLY)
-        self.ksp.getPC().setType(PETSc.PC.Type.LU if model.size == 1 else PETSc.PC.Type.REDUNDANT)
+        solvers.direct(self.ksp, model)
         self.ksp.setFromOptions()
         self.Xd = model.createGlobalVec()
         self.Xd.set(0.0)
@@ -181,11 +187,9 @@ class SteadySolver:
         return self.point(X, its)
 
     def point(self, X, its, tangent_l=float("nan")):
-        g = self.m._globals(X)
-        p = Point(lam=self.param_value() if self.param else float("nan"), v_b=g.get("v_b", float("nan")),
-                  X=X.copy(), newton_its=its, tangent_l=tangent_l)
-        if hasattr(self.m, "indicators"):
-            p.indicators = self.m.indicators(X)
+        p = Point(lam=self.param_value() if self.param else float("nan"), obs=self.m.observables(X),
+                  X=X.copy(), newton_its=its, tangent_l=tangent_l, headline=self.m.model.headline)
+        p.indicators = self.m.indicators(X)
         return p
 
     # -------------------------------------------------------------- tangents ----
@@ -348,7 +352,8 @@ class SteadySolver:
     def _refine_fold(self, U, mu, tU, tl, ds, tol=1e-10, max_it=40):
         """Locate the fold between (U, mu) and the step ds along (tU, tl): the step length
         where the tangent's parameter component vanishes (secant on t_mu(step), safeguarded
-        by bisection).  Returns a dict with the fold's parameter value and v_b."""
+        by bisection).  Returns a dict with the fold's parameter value, its observables
+        and indicators."""
         lo, hi, f_lo = 0.0, ds, tl
         _, f_hi, Y_hi, mu_hi = self._tl_at(U, mu, tU, tl, hi)
         best = (mu_hi, Y_hi)
@@ -367,9 +372,7 @@ class SteadySolver:
             else:
                 hi, f_hi = x, fx
         mu_f, Y_f = best
-        g = self.m._globals(Y_f)
-        return {"lam": self._lam(mu_f), "v_b": g.get("v_b", float("nan")),
-                "indicators": self.m.indicators(Y_f) if hasattr(self.m, "indicators") else {}}
+        return {"lam": self._lam(mu_f), "obs": self.m.observables(Y_f), "indicators": self.m.indicators(Y_f)}
 
     def _tl_at(self, U, mu, tU, tl, step):
         res = self._corrector(U, mu, tU, tl, step)
@@ -402,10 +405,12 @@ class SteadySolver:
         idx = np.flatnonzero(keep)[:k]
         p.eigs = lam[idx]
         p.stable = bool(np.all(p.eigs.real < 0)) if len(p.eigs) else None
-        if len(idx) and hasattr(tm, "x_cells"):
+        if len(idx):
             from .stability import mode_parity
-            p.parities = [mode_parity(tm, vecs[i][0])[0] for i in idx]
-            p.parity = mode_parity(tm, vecs[idx[0]][0])
+            par = [mode_parity(tm, vecs[i][0]) for i in idx]
+            if par[0] is not None:
+                p.parities = [q[0] for q in par]
+                p.parity = par[0]
         for re, im in vecs:
             re.destroy()
             im.destroy()
@@ -414,14 +419,16 @@ class SteadySolver:
 
     def _transient_model(self):
         if not hasattr(self, "_tm"):
-            self._tm = type(self.m)(self.m.P, self.m.comm, steady=False)
+            from .dae import DAE
+            self._tm = DAE(self.m.model, self.m.comm, steady=False)
         return self._tm
 
 
 def steady_model_from(model, X):
-    """A steady-mode copy of ``model`` (same parameters and communicator) and the state X
-    transferred to it; the conserved totals are taken from X.  Returns (steady_model, Xs)."""
-    sm = type(model)(model.P, model.comm, steady=True)
+    """A steady-mode copy of the DAE ``model`` (same model and communicator) and the state
+    X transferred to it; the conserved totals are taken from X.  Returns (steady_dae, Xs)."""
+    from .dae import DAE
+    sm = DAE(model.model, model.comm, steady=True)
     Xs = sm.createGlobalVec()
     sm.copy_state_from(model, X, Xs)
     sm.targets = sm.conserved_totals(Xs)

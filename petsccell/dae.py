@@ -1,31 +1,29 @@
 """The shared DAE core: one implicit DAE F(t, U, dU/dt) = 0 on a DMDA plus global unknowns.
 
-Layout
-------
-Grid fields live on a 1-D DMDA of N+1 points (``dof`` = number of declared fields).  Point
-j carries the cell quantities of cell j (cell j = [x_j, x_{j+1}], j < N) and the face
-quantities of face x_j = j h (a staggered grid stored collocated); the cell slots of the
-last point are inert (identity rows).  Global unknowns (the migration speed v_b) are
-appended after all DMDA entries and owned by the last rank, so a DMDA entry (j, f) has
-global index j*dof + f on any number of ranks and v_b has index (N+1)*dof.
+``DAE(model)`` joins a model (``petsccell.model.Model``: declarations, grid, residual; no
+PETSc) with the layout of its grid (``DMDALayout``: a 1-D or 2-D DMDA, periodic where the
+grid says, with the model's global unknowns appended after all DMDA entries on the last
+rank, so that a DMDA entry keeps its PETSc global index and global k has index n_da + k).
+The layout owns every index map; the DAE owns assembly, callbacks, the FD check, the field
+splits and the algebraic/steady Newton solves; drivers talk to the DAE and to the model's
+observables (docs/architecture.md).
 
-Why a DMShell over a DMDA and not DMComposite: petsc4py does not wrap DMRedundant; a
-one-point DMDA cannot be distributed over two ranks; and DMComposite's colouring is the
-block-diagonal union of its parts, which would silently give wrong finite-difference
-Jacobians for the dense v_b row.  The DMShell that the TS/SNES see supplies exactly what
-is true of this system: the vector layout, the AIJ matrix preallocated (by COO) with the
-stencil plus the dense v_b row and column, a field decomposition built from the field
-declarations (named fieldsplits), and no colouring, so that PETSc's -snes_fd_color
-computes its colouring from the matrix's true nonzero pattern.
+Why a DMShell over a DMDA and not DMComposite: petsc4py does not wrap DMRedundant, and
+DMComposite's colouring is the block-diagonal union of its parts, which would silently give
+wrong finite-difference Jacobians for the dense global rows and columns.  The DMShell that
+TS/SNES see supplies exactly what is true of the system: the vector layout, the AIJ matrix
+preallocated (by COO) with the residual's true pattern including the dense global rows and
+columns, a field decomposition from the field declarations (named fieldsplits), and the DAE
+as app context, so callbacks work from any solver that holds the DM.
 
 Residual and Jacobian
 ---------------------
-A model implements ``residual(t, U, Ud)`` once, in numpy, on a ``State`` (per-field
-arrays over the owned points, with stencil neighbours ``U.C(name, offset)``).  Called
-with plain arrays it gives the residual; called with ``petsccell.ad.Dual`` arrays it
-gives the exact derivatives dF_f[j]/dU_g[j+o] (+ shift dF/dUdot), which are assembled
-with one ``setValuesCOO`` call.  Callbacks fetch the model from the DM (``getAppCtx``),
-so they work from any solver that holds the DM.
+A model writes ``residual(t, U, Ud)`` once, in numpy, on a ``State``: plain arrays give
+the residual; ``ad.Dual`` arrays give the exact derivatives dF_f[p]/dU_g[p+o] (plus shift
+dF/dUdot), which are assembled with one ``setValuesCOO`` call.  Rows of a global unknown
+are sums of per-point contributions (repeated COO entries are summed by PETSc).  Unused
+slots of a location (the cell fields at the last point of a 1-D grid) get identity rows
+u = scale here; models never see them.
 """
 from __future__ import annotations
 
@@ -34,6 +32,7 @@ from petsc4py import PETSc
 
 from . import ad
 from .fields import Global, split_groups
+from .layout import Grid1D, StateBase, as_offset, offset_tuple
 
 
 def _land():
@@ -41,219 +40,346 @@ def _land():
     return MPI.LAND
 
 
-class State:
-    """Unknowns seen by a residual evaluation on the owned points [xs, xe) of one rank.
+class DMDALayout:
+    """A model's grid on a PETSc DMDA (1-D or 2-D) with global unknowns appended.
 
-    ``C(name, o)`` is field ``name`` at point j + o for every owned point j (a numpy
-    array, or a seeded ``Dual`` when differentiating); ``G(name)`` a global unknown.
-    Out-of-domain neighbours are edge copies: models must mask them (``ad.where``); the
-    core checks that no derivative reaches outside the domain."""
+    Owned box ``lo[d] <= i_d < hi[d]``; ``index`` the grid indices of the owned points
+    (arrays of the owned shape); ``gidx(offset, field)`` PETSc global indices of the
+    neighbours at ``offset`` of every owned point (-1 outside a non-periodic domain),
+    from the DMDA's local-to-global mapping, so they hold for PETSc's per-rank box
+    ordering on any number of ranks."""
 
-    def __init__(self, core, arr, gvals, dual=False, deriv=1.0):
-        self.core, self.arr, self.gvals = core, arr, gvals
-        self.dual, self.deriv = dual, deriv
-        self.n = core.xe - core.xs
-        self._cache = {}
+    def __init__(self, grid, field_names, nglobals, comm):
+        self.grid = grid
+        self.comm = comm
+        self.mpi = comm.tompi4py()
+        self.rank, self.size = comm.getRank(), comm.getSize()
+        self.dim = len(grid.shape)
+        self.shape = tuple(grid.shape)
+        self.periodic = tuple(grid.periodic)
+        self.sw = grid.stencil_width
+        self.dof = len(field_names)
+        BT = PETSc.DM.BoundaryType
+        st = PETSc.DMDA.StencilType.BOX if getattr(grid, "stencil", "box") == "box" else PETSc.DMDA.StencilType.STAR
+        da = PETSc.DMDA().create(dim=self.dim, sizes=self.shape, dof=self.dof, stencil_width=self.sw,
+                                 boundary_type=tuple(BT.PERIODIC if p else BT.NONE for p in self.periodic),
+                                 stencil_type=st, comm=comm, setup=False)
+        da.setUp()
+        for k, n in enumerate(field_names):
+            da.setFieldName(k, n)
+        self.da = da
+        rng = da.getRanges()
+        grng = da.getGhostRanges()
+        self.lo = tuple(r[0] for r in rng)
+        self.hi = tuple(r[1] for r in rng)
+        self.glo = tuple(r[0] for r in grng)
+        self.ghi = tuple(r[1] for r in grng)
+        self.owned_shape = tuple(h - l for l, h in zip(self.lo, self.hi))
+        self.ghost_shape = tuple(h - l for l, h in zip(self.glo, self.ghi))
+        self.n_own = int(np.prod(self.owned_shape))
+        self.npoints = int(np.prod(self.shape))
+        self.nda = self.npoints * self.dof
+        self.ng = nglobals
+        self.gowner = self.size - 1
+        self.nloc = self.n_own * self.dof + (self.ng if self.rank == self.gowner else 0)
+        self.ntot = self.nda + self.ng
+        self.index = tuple(np.meshgrid(*[np.arange(l, h) for l, h in zip(self.lo, self.hi)], indexing="ij"))
+        # padded box -> ghosted local array (edge copies outside non-periodic domains)
+        self._pad_idx = []
+        for d in range(self.dim):
+            pos = np.arange(self.lo[d] - self.sw, self.hi[d] + self.sw)
+            if not self.periodic[d]:
+                pos = np.clip(pos, 0, self.shape[d] - 1)
+            elif self.size == 1 and self.ghost_shape[d] < self.shape[d] + 2 * self.sw:
+                pos = np.mod(pos, self.shape[d]) + 0  # (not reached: DMDA ghosts wrap)
+            self._pad_idx.append(pos - self.glo[d])
+        self._pad_ix = np.ix_(*self._pad_idx) if self.dim > 1 else (self._pad_idx[0],)
+        self._gvec = da.createGlobalVec()
+        self._lvec = da.createLocalVec()
+        # local (ghosted) point -> global point, from the DMDA's mapping
+        lg = da.getLGMap()
+        bidx = np.asarray(lg.getBlockIndices() if lg.getBlockSize() == self.dof else
+                          lg.getIndices()[::self.dof] // self.dof, dtype=np.int64)
+        self._ghost_global = bidx.reshape(self.ghost_shape[::-1]).transpose() if self.dim > 1 else bidx
+        self._gcache = {}
+        X = PETSc.Vec().createMPI((self.nloc, self.ntot), comm=comm)
+        X.setUp()
+        self.template = X
+        self.rstart = X.getOwnershipRange()[0]
 
-    def C(self, name, o=0):
-        key = (name, o)
-        if key in self._cache:
-            return self._cache[key]
-        c = self.core
-        s = c.sw
-        if abs(o) > s:
-            raise ValueError(f"offset {o} exceeds the stencil width {s}")
-        v = self.arr[s + o: s + o + self.n, c.fidx[name]]
-        if self.dual:
-            v = ad.Dual(v, {key: np.full(self.n, self.deriv)})
-        self._cache[key] = v
-        return v
+    # ---------------------------------------------------------------- indices ----
+    def point_gidx(self, o):
+        """Global point index of the neighbour at offset o of every owned point (owned
+        shape), -1 outside a non-periodic domain."""
+        o = as_offset(o, self.dim)
+        r = self._gcache.get(o)
+        if r is None:
+            ot = offset_tuple(o)
+            valid = np.ones(self.owned_shape, dtype=bool)
+            loc = []
+            for d in range(self.dim):
+                p = self.index[d] + ot[d]
+                if not self.periodic[d]:
+                    valid &= (p >= 0) & (p < self.shape[d])
+                    p = np.clip(p, 0, self.shape[d] - 1)
+                loc.append(p - self.glo[d] if not self.periodic[d] else self._wrap_local(p, d))
+            g = self._ghost_global[tuple(loc)]
+            r = np.where(valid, g, -1).astype(np.int64)
+            self._gcache[o] = r
+        return r
 
-    def G(self, name):
-        v = self.gvals[name]
-        if self.dual:
-            return ad.Dual(np.full(self.n, v), {(name, None): np.full(self.n, self.deriv)})
-        return v
+    def _wrap_local(self, p, d):
+        """Ghosted-local position of global index p in periodic dim d (ghosts wrap)."""
+        q = p - self.glo[d]
+        return q
 
-    def Gvalue(self, name):
-        return self.gvals[name]
+    def valid(self, o):
+        return self.point_gidx(o) >= 0
+
+    def gidx(self, o, f):
+        g = self.point_gidx(o)
+        return np.where(g >= 0, g * self.dof + f, -1)
+
+    def global_index(self, k):
+        return self.nda + k
+
+    # --------------------------------------------------------------- state access ----
+    def padded(self, X):
+        """Owned point values with sw neighbours each side in every dim, shape
+        owned_shape + 2 sw per dim + (dof,)."""
+        n = self.n_own * self.dof
+        self._gvec.getArray()[:] = X.getArray(readonly=True)[:n]
+        self.da.globalToLocal(self._gvec, self._lvec)
+        loc = self._lvec.getArray(readonly=True).reshape(self.ghost_shape[::-1] + (self.dof,))
+        if self.dim > 1:
+            loc = loc.transpose(tuple(range(self.dim - 1, -1, -1)) + (self.dim,))
+        return loc[self._pad_ix]
+
+    def own_to_vec(self, own, a):
+        """Write owned point values (owned_shape + (dof,)) into the DMDA part of array a."""
+        if self.dim > 1:
+            own = own.transpose(tuple(range(self.dim - 1, -1, -1)) + (self.dim,))
+        a[:self.n_own * self.dof] = own.ravel()
+
+    def vec_to_own(self, a):
+        own = np.asarray(a[:self.n_own * self.dof]).reshape(self.owned_shape[::-1] + (self.dof,))
+        if self.dim > 1:
+            own = own.transpose(tuple(range(self.dim - 1, -1, -1)) + (self.dim,))
+        return own
+
+    def globals_of(self, X):
+        vals = np.zeros(self.ng)
+        if self.rank == self.gowner and self.ng:
+            vals[:] = X.getArray(readonly=True)[-self.ng:]
+        if self.size > 1 and self.ng:
+            vals = self.mpi.bcast(vals, root=self.gowner)
+        return vals
+
+    def gather_points(self, X):
+        """On rank 0: (point values in natural order, shape grid.shape + (dof,), global
+        values); None elsewhere.  Collective."""
+        self._gvec.getArray()[:] = X.getArray(readonly=True)[:self.n_own * self.dof]
+        nat = self.da.createNaturalVec()
+        self.da.globalToNatural(self._gvec, nat)
+        sc, out = PETSc.Scatter.toZero(nat)
+        sc.scatter(nat, out, False, PETSc.Scatter.Mode.FORWARD)
+        gv = self.globals_of(X)
+        res = None
+        if self.rank == 0:
+            a = out.getArray(readonly=True).reshape(self.shape[::-1] + (self.dof,))
+            if self.dim > 1:
+                a = a.transpose(tuple(range(self.dim - 1, -1, -1)) + (self.dim,))
+            res = (np.array(a), gv)
+        sc.destroy()
+        out.destroy()
+        nat.destroy()
+        return res
+
+    def scatter_points(self, pts, gvals, X):
+        """Fill X from natural-order point values (grid.shape + (dof,), the same on every
+        rank) and global values."""
+        a = X.getArray()
+        box = tuple(slice(l, h) for l, h in zip(self.lo, self.hi))
+        self.own_to_vec(np.asarray(pts)[box], a)
+        if self.rank == self.gowner and self.ng:
+            a[self.n_own * self.dof:] = gvals
 
 
-class StencilDAE:
-    """Base class of the models: owns DMDA, DMShell, vectors, Jacobian, TS set-up.
+class State(StateBase):
+    """The unknowns seen by a residual evaluation on the owned points of one rank."""
 
-    Subclasses set ``FIELDS``, ``GLOBALS``, ``stencil_width`` and implement
-    ``residual(t, U, Ud) -> (rows, grows)`` with ``rows[field]`` an array over the owned
-    points and ``grows[global]`` the per-point contributions whose sum over all points is
-    that global's equation."""
+    def __init__(self, layout, fidx, pad, gvals, dual=False, deriv=1.0):
+        self.dim, self.sw = layout.dim, layout.sw
+        self.shape = layout.owned_shape
+        self.index = layout.index
+        self.fidx = fidx
+        self._pad = pad
+        self.gvals = gvals
+        self._setup(dual, deriv)
 
-    FIELDS: tuple = ()
-    GLOBALS: tuple = ()
-    CONSERVED: tuple = ()
-    stencil_width = 1
 
-    def __init__(self, P, comm=None, steady=False):
-        """``steady=True`` builds the system for steady (travelling-wave) solves: for each
-        conserved quantity a multiplier q is appended (see ``fields.Conserved``)."""
-        self.P = P
+class DAE:
+    """One model on its layout: assembly, callbacks, FD check, splits, algebraic solves.
+
+    ``steady=True`` builds the system for steady (travelling-wave) solves: for each
+    conserved quantity a multiplier q (a global unknown) is appended (``fields.Conserved``)."""
+
+    def __init__(self, model, comm=None, steady=False):
+        self.model = model
         self.comm = comm or PETSc.COMM_WORLD
         self.mpi = self.comm.tompi4py()
         self.rank, self.size = self.comm.getRank(), self.comm.getSize()
-        self.fields = list(self.FIELDS)
         self.steady = steady
-        self.conserved = list(self.conserved_quantities()) if steady else []
+        self.fields = list(model.FIELDS)
+        self.conserved = list(model.conserved_quantities()) if steady else []
         self.targets = {c.name: 0.0 for c in self.conserved}
-        self.globals = list(self.GLOBALS) + [
+        self.globals = list(model.GLOBALS) + [
             Global("q_" + c.name, c.unit + "/min", f"steady-state multiplier of the total {c.name}",
                    split="conserved") for c in self.conserved]
         self.dof = len(self.fields)
         self.fidx = {f.name: i for i, f in enumerate(self.fields)}
         self.gidx = {g.name: k for k, g in enumerate(self.globals)}
-        self.N = P.N
-        self.npts = self.N + 1
-        self.sw = self.stencil_width
-        self._setup_layout()
+        self.grid = model.grid()
+        self.layout = L = DMDALayout(self.grid, [f.name for f in self.fields], len(self.globals), self.comm)
+        self.nda, self.ntot, self.nloc = L.nda, L.ntot, L.nloc
+        self.da = L.da
+        # unused slots of each field's location (1-D: cell fields at the last point)
+        self._unused = {}
+        for f in self.fields:
+            shp = self.grid.location_shape(f.loc)
+            if tuple(shp) != L.shape:
+                m = np.zeros(L.owned_shape, dtype=bool)
+                for d in range(L.dim):
+                    m |= L.index[d] >= shp[d]
+                if m.any():
+                    self._unused[f.name] = m
         self._J = None
         self._coo = None
         self.counters = {"residual": 0, "jacobian": 0}
-
-    # ---------------------------------------------------------------- layout ----
-    def _setup_layout(self):
-        da = PETSc.DMDA().create(dim=1, sizes=(self.npts,), dof=self.dof, stencil_width=self.sw,
-                                 boundary_type=PETSc.DM.BoundaryType.NONE, comm=self.comm, setup=False)
-        da.setUp()
-        for f in self.fields:
-            da.setFieldName(self.fidx[f.name], f.name)
-        self.da = da
-        (self.xs, self.xe), = da.getRanges()
-        (self.gxs, self.gxe), = da.getGhostRanges()
-        self.nda = self.npts * self.dof
-        self.ng = len(self.globals)
-        self.gowner = self.size - 1
-        nloc = (self.xe - self.xs) * self.dof + (self.ng if self.rank == self.gowner else 0)
-        self.nloc = nloc
-        self.ntot = self.nda + self.ng
-        X = PETSc.Vec().createMPI((nloc, self.ntot), comm=self.comm)
-        X.setUp()
-        self._template = X
-        self._gda = da.createGlobalVec()
-        self._lda = da.createLocalVec()
-        self.j = np.arange(self.xs, self.xe)
         shell = PETSc.DMShell().create(comm=self.comm)
-        shell.setGlobalVector(X)
-        shell.setCreateMatrix(lambda dm: self._matrix_for(dm))
+        shell.setGlobalVector(L.template)
+        shell.setCreateMatrix(lambda dm: self.matrix().duplicate(copy=False))
         shell.setCreateFieldDecomposition(lambda dm: self._field_decomposition())
         shell.setAppCtx(self)
         self.dm = shell
 
-    def createGlobalVec(self):
-        return self._template.duplicate()
+    # ------------------------------------------------------------ the model ----
+    @property
+    def P(self):
+        return self.model.P
 
-    def gindex(self, j, f):
-        """Global index of field f (index) at DMDA point j."""
-        return np.asarray(j) * self.dof + f
-
-    def global_index(self, name):
-        return self.nda + self.gidx[name]
-
-    # ------------------------------------------------------------ state access ----
-    def _padded(self, X):
-        """Owned point values with sw neighbours each side, shape (n + 2 sw, dof); ghost
-        values from the DMDA, out-of-domain neighbours as edge copies."""
-        n_own = (self.xe - self.xs) * self.dof
-        xa = X.getArray(readonly=True)
-        self._gda.getArray()[:] = xa[:n_own]
-        self.da.globalToLocal(self._gda, self._lda)
-        loc = self._lda.getArray(readonly=True).reshape(-1, self.dof)
-        s = self.sw
-        idx = np.arange(self.xs - s, self.xe + s)
-        idx = np.clip(idx, 0, self.npts - 1) - self.gxs
-        return loc[idx]
-
-    def _globals(self, X):
-        vals = np.zeros(self.ng)
-        if self.rank == self.gowner and self.ng:
-            vals[:] = X.getArray(readonly=True)[-self.ng:]
-        if self.size > 1:
-            vals = self.mpi.bcast(vals, root=self.gowner)
-        return {g.name: float(vals[k]) for k, g in enumerate(self.globals)}
-
-    def state(self, X, dual=False, deriv=1.0):
-        return State(self, self._padded(X), self._globals(X), dual=dual, deriv=deriv)
-
-    def gather(self, X):
-        """On rank 0: (dict field -> array over all N+1 points, dict global -> value);
-        None elsewhere.  Collective."""
-        sc, out = PETSc.Scatter.toZero(X)
-        sc.scatter(X, out, False, PETSc.Scatter.Mode.FORWARD)
-        res = None
-        if self.rank == 0:
-            a = out.getArray(readonly=True).copy()
-            pts = a[:self.nda].reshape(self.npts, self.dof)
-            res = ({f.name: pts[:, i].copy() for i, f in enumerate(self.fields)},
-                   {g.name: float(a[self.nda + k]) for k, g in enumerate(self.globals)})
-        sc.destroy()
-        out.destroy()
-        return res
-
-    def copy_state_from(self, src, Xsrc, X):
-        """Fill X from the state Xsrc of another model on the same grid (fields and globals
-        matched by name; globals missing from src are 0).  Collective."""
-        data = src.gather(Xsrc)
-        data = self.mpi.bcast(data, root=0) if self.size > 1 else data
-        f, g = data
-        self.scatter_from(f, {gl.name: g.get(gl.name, 0.0) for gl in self.globals}, X)
-
-    def scatter_from(self, fields, globals_, X):
-        """Fill the global vector X from full arrays (every rank passes the same data)."""
-        a = X.getArray()
-        own = np.zeros((self.xe - self.xs, self.dof))
-        for f in self.fields:
-            own[:, self.fidx[f.name]] = np.asarray(fields[f.name])[self.xs:self.xe]
-        a[:own.size] = own.ravel()
-        if self.rank == self.gowner:
-            for g in self.globals:
-                a[own.size + self.gidx[g.name]] = globals_[g.name]
-
-    # ------------------------------------------------------------------ residual ----
-    def residual(self, t, U, Ud):  # pragma: no cover - abstract
-        raise NotImplementedError
+    @P.setter
+    def P(self, P):
+        self.model = self.model.with_params(P)
 
     def set_param(self, name, value):
         """Change one parameter (sweeps, continuation): a new, re-derived parameter set."""
         from . import params
         self.P = params.with_values(self.P, **{name: value})
 
-    def conserved_quantities(self):
-        """The quantities the dynamics conserve (fields.Conserved); models may override."""
-        return self.CONSERVED
+    def signature(self):
+        """What a state of this system is: model, grid shape, field and global names."""
+        return {"model": self.model.name, "grid": list(self.layout.shape),
+                "fields": [f.name for f in self.fields], "globals": [g.name for g in self.model.GLOBALS]}
 
-    def cell_weights(self):
-        """Quadrature weights of the owned points for integrals of cell fields."""
-        raise NotImplementedError
+    def createGlobalVec(self):
+        return self.layout.template.duplicate()
 
+    def global_index(self, name):
+        return self.layout.global_index(self.gidx[name])
+
+    # ------------------------------------------------------------ state access ----
+    def state(self, X, dual=False, deriv=1.0):
+        gv = self.layout.globals_of(X)
+        return State(self.layout, self.fidx, self.layout.padded(X),
+                     {g.name: float(gv[k]) for k, g in enumerate(self.globals)}, dual, deriv)
+
+    def globals_of(self, X):
+        """{global name: value} on every rank (collective)."""
+        gv = self.layout.globals_of(X)
+        return {g.name: float(gv[k]) for k, g in enumerate(self.globals)}
+
+    def gather(self, X):
+        """On rank 0: (field name -> natural-order array in its location's shape, global
+        name -> value); None elsewhere.  Collective."""
+        r = self.layout.gather_points(X)
+        if r is None:
+            return None
+        pts, gv = r
+        f = {}
+        for fl in self.fields:
+            shp = self.grid.location_shape(fl.loc)
+            f[fl.name] = pts[tuple(slice(0, n) for n in shp) + (self.fidx[fl.name],)].copy()
+        return f, {g.name: float(gv[k]) for k, g in enumerate(self.globals)}
+
+    def scatter(self, fields, globals_, X):
+        """Fill X from natural-order arrays (each field in its location's shape; every rank
+        passes the same data); missing globals are 0, unused slots get the field scale."""
+        L = self.layout
+        sc = self.model.field_scales()
+        pts = np.empty(L.shape + (self.dof,))
+        for fl in self.fields:
+            full = np.full(L.shape, float(sc.get(fl.name, 1.0)))
+            a = np.asarray(fields[fl.name], dtype=float)
+            full[tuple(slice(0, n) for n in a.shape)] = a
+            pts[..., self.fidx[fl.name]] = full
+        gv = np.array([float(globals_.get(g.name, 0.0)) for g in self.globals])
+        L.scatter_points(pts, gv, X)
+
+    scatter_from = scatter
+
+    def copy_state_from(self, src, Xsrc, X):
+        """Fill X from the state Xsrc of another DAE on the same grid (fields and globals
+        matched by name; globals missing from src are 0).  Collective."""
+        data = src.gather(Xsrc)
+        data = self.mpi.bcast(data, root=0) if self.size > 1 else data
+        self.scatter(*data, X)
+
+    def initial_state(self, X):
+        f, g = self.model.initial_fields()
+        self.scatter(f, g, X)
+
+    def observables(self, X):
+        """The model's observables of state X on every rank (collective)."""
+        data = self.gather(X)
+        out = self.model.observables(*data) if data is not None else None
+        return self.mpi.bcast(out, root=0) if self.size > 1 else out
+
+    def indicators(self, X):
+        data = self.gather(X)
+        out = self.model.indicators(*data) if data is not None else None
+        return self.mpi.bcast(out, root=0) if self.size > 1 else out
+
+    # ------------------------------------------------------------------ residual ----
     def conserved_totals(self, X):
         """{name: integral of the conserved fields} of state X (collective)."""
         U = self.state(X)
-        w = self.cell_weights()
+        w = self.model.weights(U)
         out = {}
-        for c in self.conserved_quantities():
+        for c in self.model.conserved_quantities():
             loc = float(np.sum(w * sum(U.C(f) for f in c.fields)))
             out[c.name] = self.mpi.allreduce(loc) if self.size > 1 else loc
         return out
 
     def _rows(self, t, U, Ud):
-        """The model's rows plus, in steady mode, the conserved-quantity multipliers."""
-        rows, grows = self.residual(t, U, Ud)
+        """The model's rows, the identity rows of unused slots and, in steady mode, the
+        conserved-quantity multipliers."""
+        rows, grows = self.model.residual(t, U, Ud)
+        sc = self.model.field_scales()
         if self.conserved:
-            w = self.cell_weights()
-            sc = self.field_scales()
+            w = self.model.weights(U)
+            first = np.ones(U.shape, dtype=bool)
+            for d in range(self.layout.dim):
+                first &= U.index[d] == 0
             for c in self.conserved:
                 q = U.G("q_" + c.name)
                 rows[c.source] = rows[c.source] - q * (w > 0) / sc[c.source]
                 target = self.targets[c.name]
-                tot = sum(U.C(f) for f in c.fields) * w - np.where(self.j == 0, target, 0.0)
+                tot = sum(U.C(f) for f in c.fields) * w - np.where(first, target, 0.0)
                 grows["q_" + c.name] = tot / max(abs(target), 1e-300)
+        for name, m in self._unused.items():
+            s = float(sc.get(name, 1.0))
+            rows[name] = ad.where(m, (U.C(name) - s) / s, rows[name])
         return rows, grows
 
     def _check_rows(self, rows, grows):
@@ -262,9 +388,11 @@ class StencilDAE:
         if missing or gm:
             raise RuntimeError(f"model residual lacks rows for {missing + gm}")
 
-    def in_domain(self, U):
-        """True if the unknowns are admissible (models add e.g. 0 < theta < 1)."""
-        return bool(np.all(np.isfinite(U.arr)))
+    def admissible(self, U):
+        ok = bool(np.all(np.isfinite(U._pad))) and bool(np.all(self.model.admissible(U)))
+        if self.size > 1:
+            ok = self.mpi.allreduce(ok, op=_land())
+        return ok
 
     def eval_residual(self, t, X, Xdot, F):
         """F = F(t, X, Xdot).  If X is outside the model's domain (e.g. theta >= 1 in a
@@ -273,25 +401,23 @@ class StencilDAE:
         (petsc4py does not wrap SNESSetFunctionDomainError.)"""
         self.counters["residual"] += 1
         U, Ud = self.state(X), self.state(Xdot)
-        ok = self.in_domain(U)
-        if self.size > 1:
-            ok = self.mpi.allreduce(ok, op=_land())
-        if not ok:
+        if not self.admissible(U):
             F.set(np.nan)
             return False
         with np.errstate(all="ignore"):
             rows, grows = self._rows(t, U, Ud)
-        n = self.xe - self.xs
+        L = self.layout
         fa = F.getArray()
-        own = np.empty((n, self.dof))
+        own = np.empty(L.owned_shape + (self.dof,))
         for f in self.fields:
-            own[:, self.fidx[f.name]] = rows[f.name]
-        fa[:own.size] = own.ravel()
-        gsum = np.array([np.sum(grows[g.name]) for g in self.globals])
-        if self.size > 1:
-            gsum = self.mpi.allreduce(gsum)
-        if self.rank == self.gowner and self.ng:
-            fa[own.size:] = gsum
+            own[..., self.fidx[f.name]] = rows[f.name]
+        L.own_to_vec(own, fa)
+        if self.globals:
+            gsum = np.array([float(np.sum(ad.value(grows[g.name]))) for g in self.globals])
+            if self.size > 1:
+                gsum = self.mpi.allreduce(gsum)
+            if self.rank == L.gowner:
+                fa[L.n_own * self.dof:] = gsum
         return True
 
     # ------------------------------------------------------------------ Jacobian ----
@@ -300,110 +426,78 @@ class StencilDAE:
         Ud = self.state(Xdot, dual=True, deriv=shift)
         return self._rows(t, U, Ud)
 
-    def _valid(self, o):
-        jj = self.j + o
-        return (jj >= 0) & (jj < self.npts)
+    def _key_cols(self, key):
+        """Global column indices of a residual key for every owned point (-1: outside)."""
+        name, o = key
+        L = self.layout
+        if o is None:
+            return np.full(L.owned_shape, self.global_index(name), dtype=np.int64)
+        return L.gidx(o, self.fidx[name])
 
     def _build_pattern(self, rows, grows):
-        """COO (row, col) lists from the keys the residual produced; remembers the order."""
-        n = self.xe - self.xs
+        """COO (row, col) lists from the keys the residual produced; remembers the key
+        tuple of every row block (the values are then one concatenation of the stacked
+        partials)."""
+        L = self.layout
         I, Jc, plan = [], [], []
-        allk = {}
         for f in self.fields:
             r = rows[f.name]
-            keys = sorted(r.d, key=str) if isinstance(r, ad.Dual) else []
-            allk[f.name] = keys
-            fi = self.fidx[f.name]
+            keys = r.k if isinstance(r, ad.Dual) else ()
+            rr = L.gidx(0, self.fidx[f.name]).ravel()
             for k in keys:
-                name, o = k
-                if o is None:       # column of a global unknown
-                    I.append(self.gindex(self.j, fi))
-                    Jc.append(np.full(n, self.global_index(name)))
-                    plan.append(("row", f.name, k, None))
-                else:
-                    m = self._valid(o)
-                    I.append(self.gindex(self.j[m], fi))
-                    Jc.append(self.gindex(self.j[m] + o, self.fidx[name]))
-                    plan.append(("row", f.name, k, m))
+                I.append(rr)
+                Jc.append(self._key_cols(k).ravel())
+            plan.append(("row", f.name, keys))
         for g in self.globals:
             r = grows[g.name]
-            keys = sorted(r.d, key=str) if isinstance(r, ad.Dual) else []
+            keys = r.k if isinstance(r, ad.Dual) else ()
             gi = self.global_index(g.name)
             for k in keys:
-                name, o = k
-                if o is None:
-                    I.append(np.array([gi]))
-                    Jc.append(np.array([self.global_index(name)]))
-                    plan.append(("gsum", g.name, k, None))
-                else:
-                    m = self._valid(o)
-                    I.append(np.full(int(m.sum()), gi))
-                    Jc.append(self.gindex(self.j[m] + o, self.fidx[name]))
-                    plan.append(("grow", g.name, k, m))
-        # every row has a diagonal entry (inert rows, Dirichlet rows, LU needs it)
-        I.append(np.arange(self.xs * self.dof, self.xe * self.dof))
-        Jc.append(np.arange(self.xs * self.dof, self.xe * self.dof))
-        plan.append(("diag", None, None, None))
-        if self.rank == self.gowner:
-            gi = np.arange(self.nda, self.ntot)
-            I.append(gi)
-            Jc.append(gi)
-            plan.append(("gdiag", None, None, None))
+                c = self._key_cols(k).ravel()
+                I.append(np.where(c >= 0, gi, -1))
+                Jc.append(c)
+            plan.append(("grow", g.name, keys))
+        # every row has a diagonal entry (Dirichlet rows, LU needs it)
+        own = np.arange(L.nloc, dtype=np.int64) + L.rstart
+        I.append(own)
+        Jc.append(own)
         I = np.concatenate(I).astype(PETSc.IntType)
         Jc = np.concatenate(Jc).astype(PETSc.IntType)
+        bad = (I < 0) | (Jc < 0)
+        I[bad] = -1
+        Jc[bad] = -1
         return I, Jc, plan
 
     def _coo_values(self, rows, grows):
+        L = self.layout
         vals = []
-        n = self.xe - self.xs
-        for kind, name, k, m in self._coo[2]:
-            if kind == "row":
-                r = rows[name]
-                g = r.d.get(k) if isinstance(r, ad.Dual) else None
-                g = np.zeros(n) if g is None else np.broadcast_to(g, (n,))
-                vals.append(g if m is None else g[m])
-            elif kind == "grow":
-                r = grows[name]
-                g = r.d.get(k) if isinstance(r, ad.Dual) else None
-                g = np.zeros(n) if g is None else np.broadcast_to(g, (n,))
-                vals.append(g[m])
-            elif kind == "gsum":
-                r = grows[name]
-                g = r.d.get(k) if isinstance(r, ad.Dual) else None
-                vals.append(np.array([0.0 if g is None else float(np.sum(g))]))
-            elif kind == "diag":
-                vals.append(np.zeros(n * self.dof))
-            else:
-                vals.append(np.zeros(self.ng))
+        n = L.n_own
+        for kind, name, keys in self._coo[2]:
+            r = rows[name] if kind == "row" else grows[name]
+            if not keys:
+                continue
+            if not isinstance(r, ad.Dual) or r.k != keys:
+                raise RuntimeError(f"the residual's dependence of {name} changed between evaluations")
+            g = r.g
+            if g.shape[1:] != L.owned_shape:
+                g = np.broadcast_to(g, (len(keys),) + L.owned_shape)
+            vals.append(np.reshape(g, (len(keys), n)).ravel())
+        vals.append(np.zeros(L.nloc))
         return np.concatenate(vals)
 
     def _check_keys(self, rows, grows):
-        """Derivatives must not reach outside the domain, and no new keys may appear."""
-        planned = {(kind, name, k) for kind, name, k, _ in self._coo[2]}
-        for f in self.fields:
-            r = rows[f.name]
+        """Derivatives must not reach outside the domain."""
+        for kind, name, keys in self._coo[2]:
+            r = rows[name] if kind == "row" else grows[name]
             if not isinstance(r, ad.Dual):
                 continue
-            for k, g in r.d.items():
-                if ("row", f.name, k) not in planned:
-                    raise RuntimeError(f"row {f.name} gained a dependence on {k} not in the pattern")
-                if k[1] is not None:
-                    bad = ~self._valid(k[1]) & (np.broadcast_to(g, (len(self.j),)) != 0)
-                    if bad.any():
-                        raise RuntimeError(f"row {f.name} depends on {k} outside the domain at "
-                                           f"points {self.j[bad][:4]}")
-        for gl in self.globals:
-            r = grows[gl.name]
-            if not isinstance(r, ad.Dual):
-                continue
-            for k, g in r.d.items():
-                kind = "gsum" if k[1] is None else "grow"
-                if (kind, gl.name, k) not in planned:
-                    raise RuntimeError(f"global row {gl.name} gained a dependence on {k}")
-                if k[1] is not None:
-                    bad = ~self._valid(k[1]) & (np.broadcast_to(g, (len(self.j),)) != 0)
-                    if bad.any():
-                        raise RuntimeError(f"global row {gl.name} depends on {k} outside the domain")
+            for i, k in enumerate(r.k):
+                c = self._key_cols(k)
+                g = np.broadcast_to(r.g[i], self.layout.owned_shape)
+                bad = (c < 0) & (g != 0)
+                if bad.any():
+                    where = tuple(ix[bad][:4] for ix in self.layout.index)
+                    raise RuntimeError(f"row {name} depends on {k} outside the domain at points {where}")
 
     def matrix(self):
         """The AIJ Jacobian, preallocated by COO from the pattern of the model's residual."""
@@ -412,7 +506,9 @@ class StencilDAE:
             self.initial_state(X)
             Xd = X.duplicate()
             Xd.set(0.0)
-            rows, grows = self._dual_rows(0.0, X, Xd, 1.0)
+            with np.errstate(all="ignore"):
+                rows, grows = self._dual_rows(0.0, X, Xd, 1.0)
+            self._check_rows(rows, grows)
             I, Jc, plan = self._build_pattern(rows, grows)
             self._coo = (I, Jc, plan)
             self._check_keys(rows, grows)
@@ -420,16 +516,6 @@ class StencilDAE:
             J.setSizes(((self.nloc, self.ntot), (self.nloc, self.ntot)))
             J.setType(PETSc.Mat.Type.AIJ)
             J.setPreallocationCOO(I.copy(), Jc.copy())
-            self._coo_rows = I
-            # positions of the explicit diagonal entries of the DMDA rows in the COO list
-            k = 0
-            for kind, name, key, m in plan:
-                if kind == "diag":
-                    break
-                k += self._plan_len(kind, m)
-            nd = (self.xe - self.xs) * self.dof
-            self._coo_diag_pos = np.arange(k, k + nd)
-            self._coo_diag_rows = I[k:k + nd]
             J.setValuesCOO(np.zeros(len(I)), addv=PETSc.InsertMode.INSERT_VALUES)
             J.assemble()
             J.setOption(PETSc.Mat.Option.NEW_NONZERO_ALLOCATION_ERR, True)
@@ -438,29 +524,21 @@ class StencilDAE:
             Xd.destroy()
         return self._J
 
-    def _plan_len(self, kind, m):
-        n = self.xe - self.xs
-        if kind == "row":
-            return n if m is None else int(m.sum())
-        if kind == "grow":
-            return int(m.sum())
-        if kind == "gsum":
-            return 1
-        if kind == "diag":
-            return n * self.dof
-        return self.ng
-
-    def _matrix_for(self, dm):
-        J = self.matrix()
-        return J.duplicate(copy=False)
-
-    def eval_jacobian(self, t, X, Xdot, shift, J, check=False):
+    def eval_jacobian(self, t, X, Xdot, shift, J, check=False, fixed=None):
+        """J = dF/dX + shift dF/dXdot at (t, X, Xdot).  ``fixed``: COO positions to
+        overwrite (see ``_make_algebraic_snes``)."""
         self.counters["jacobian"] += 1
+        self.matrix()
         with np.errstate(all="ignore"):
             rows, grows = self._dual_rows(t, X, Xdot, shift)
         if check:
             self._check_keys(rows, grows)
-        J.setValuesCOO(self._coo_values(rows, grows), addv=PETSc.InsertMode.INSERT_VALUES)
+        vals = self._coo_values(rows, grows)
+        if fixed is not None:
+            zero, one = fixed
+            vals[zero] = 0.0
+            vals[one] = 1.0
+        J.setValuesCOO(vals, addv=PETSc.InsertMode.INSERT_VALUES)
         J.assemble()
 
     # ------------------------------------------------------------ FD check ----
@@ -476,11 +554,11 @@ class StencilDAE:
         Xp, Xdp, Fp, Fm = X.copy(), Xdot.copy(), X.duplicate(), X.duplicate()
         D = np.zeros((self.ntot, self.ntot)) if self.rank == 0 else None
         sc = self.scale_vector(X.duplicate()).getArray(readonly=True).copy()
+        ranges = X.getOwnershipRanges()
         for k in range(self.ntot):
             own = lo <= k < hi
-            if own:
-                hk = h_rel * max(abs(x0[k - lo]), sc[k - lo])
-            hk = self.mpi.bcast(hk if own else None, root=self._owner(k))
+            hk = h_rel * max(abs(x0[k - lo]), sc[k - lo]) if own else None
+            hk = self.mpi.bcast(hk, root=int(np.searchsorted(ranges, k, side="right") - 1))
             for sgn, Fv in ((1.0, Fp), (-1.0, Fm)):
                 X.copy(Xp)
                 Xdot.copy(Xdp)
@@ -494,28 +572,37 @@ class StencilDAE:
             col = _gather_on_zero(diff)
             if self.rank == 0:
                 D[:, k] = col
+            diff.destroy()
         J.destroy()
         return (A, D) if self.rank == 0 else None
 
-    def _owner(self, k):
-        ranges = self._template.getOwnershipRanges()
-        return int(np.searchsorted(ranges, k, side="right") - 1)
+    def natural_permutation(self):
+        """On every rank: perm[i] = PETSc global index of natural-order entry i (points in
+        natural order, dof fastest; then the globals)."""
+        L = self.layout
+        loc = L.point_gidx(0)
+        nat = np.ravel_multi_index(L.index, L.shape) if L.dim > 1 else L.index[0]
+        parts = self.mpi.allgather((nat.ravel(), loc.ravel())) if self.size > 1 else [(nat.ravel(), loc.ravel())]
+        p = np.empty(L.npoints, dtype=np.int64)
+        for n_, g_ in parts:
+            p[n_] = g_
+        perm = (p[:, None] * self.dof + np.arange(self.dof)[None, :]).ravel()
+        return np.concatenate([perm, self.nda + np.arange(len(self.globals))])
 
     # ------------------------------------------------ algebraic / steady solves ----
-    def _owned_kind_mask(self, kind):
+    def kind_mask(self, kind):
         """Boolean mask over this rank's owned entries: entries of fields of ``kind``."""
-        n = self.xe - self.xs
-        m = np.zeros((n, self.dof), dtype=bool)
+        L = self.layout
+        m = np.zeros(L.owned_shape + (self.dof,), dtype=bool)
         for f in self.fields:
             if f.kind == kind:
-                m[:, self.fidx[f.name]] = True
-        m = m.ravel()
-        if self.rank == self.gowner:
-            m = np.concatenate([m, np.zeros(self.ng, dtype=bool)])
-        return m
+                m[..., self.fidx[f.name]] = True
+        a = np.zeros(L.nloc, dtype=bool)
+        L.own_to_vec(m, a)
+        return a
 
     def solve_algebraic(self, t, X, fix="differential", prefix="init_", rtol=1e-12, atol=None, lag=1):
-        """Solve F(t, X, 0) = 0 with Newton (LU), in place.
+        """Solve F(t, X, 0) = 0 with Newton, in place.
 
         fix = "differential": only the algebraic rows are solved, the differential unknowns
         stay fixed (consistent initial values of a semi-explicit index-1 DAE, and the
@@ -545,19 +632,22 @@ class StencilDAE:
         return reason
 
     def _make_algebraic_snes(self, fix, prefix, rtol, atol, lag=1):
+        from . import solvers
         J = self.matrix()
-        I = self._coo_rows
-        fixed = self._owned_kind_mask("differential") if fix == "differential" else None
+        I = self._coo[0]
+        fixed = self.kind_mask("differential") if fix == "differential" else None
         ctx = {"t": 0.0, "X0": self.createGlobalVec(), "Xd": self.createGlobalVec()}
         ctx["Xd"].set(0.0)
-        rstart = self.nloc_start()
+        rstart, nloc = self.layout.rstart, self.nloc
+        coo_fix = None
         if fixed is not None:
-            # COO entries whose row is a fixed (differential) row; rows owned elsewhere are
-            # only global (v_b) rows, which are never fixed
-            own = (I >= rstart) & (I < rstart + self.nloc)
-            coo_fixed = np.zeros(len(I), dtype=bool)
-            coo_fixed[own] = fixed[I[own] - rstart]
-            diag_fixed = self._coo_diag_pos[fixed[self._coo_diag_rows - rstart]]
+            # COO entries whose row is a fixed (differential) row are zeroed, and the
+            # explicit diagonal entries of those rows (the last nloc COO entries) set to 1
+            own = (I >= rstart) & (I < rstart + nloc)
+            zero = np.zeros(len(I), dtype=bool)
+            zero[own] = fixed[I[own] - rstart]
+            one = len(I) - nloc + np.flatnonzero(fixed)
+            coo_fix = (zero, one)
 
         def fun(snes, x, f):
             if not self.eval_residual(ctx["t"], x, ctx["Xd"], f):
@@ -567,15 +657,7 @@ class StencilDAE:
                 fa[fixed] = xa[fixed] - ctx["X0"].getArray(readonly=True)[fixed]
 
         def jac(snes, x, A, B):
-            self.counters["jacobian"] += 1
-            with np.errstate(all="ignore"):
-                rows, grows = self._dual_rows(ctx["t"], x, ctx["Xd"], 0.0)
-            vals = self._coo_values(rows, grows)
-            if fixed is not None:
-                vals[coo_fixed] = 0.0
-                vals[diag_fixed] = 1.0
-            B.setValuesCOO(vals, addv=PETSc.InsertMode.INSERT_VALUES)
-            B.assemble()
+            self.eval_jacobian(ctx["t"], x, ctx["Xd"], 0.0, B, fixed=coo_fix)
 
         snes = PETSc.SNES().create(comm=self.comm)
         snes.setOptionsPrefix(prefix)
@@ -590,23 +672,18 @@ class StencilDAE:
         snes.setJacobian(jac, Jc, Jc)
         snes.setType(PETSc.SNES.Type.NEWTONLS)
         snes.setTolerances(rtol=rtol, atol=atol, stol=1e-16, max_it=50)
-        ksp = snes.getKSP()
-        ksp.setType(PETSc.KSP.Type.PREONLY)
-        ksp.getPC().setType(PETSc.PC.Type.LU if self.size == 1 else PETSc.PC.Type.REDUNDANT)
+        solvers.direct(snes.getKSP(), self)
         snes.setFromOptions()
         return snes, ctx
-
-    def nloc_start(self):
-        """First global index owned by this rank."""
-        return self._template.getOwnershipRange()[0]
 
     # ----------------------------------------------------------- field splits ----
     def split_ises(self):
         """Named index sets of the fieldsplit groups (owned entries of this rank)."""
+        L = self.layout
         out = []
         for name, (fis, gks) in split_groups(self.fields, self.globals).items():
-            idx = [self.gindex(self.j, fi) for fi in fis]
-            if self.rank == self.gowner:
+            idx = [L.gidx(0, fi).ravel() for fi in fis]
+            if self.rank == L.gowner:
                 idx += [np.array([self.nda + k]) for k in gks]
             idx = np.sort(np.concatenate(idx)) if idx else np.zeros(0)
             out.append((name, PETSc.IS().createGeneral(idx.astype(PETSc.IntType), comm=self.comm)))
@@ -618,36 +695,35 @@ class StencilDAE:
 
     # -------------------------------------------------------------- TS callbacks ----
     @staticmethod
-    def _ifunction(ts, t, X, Xdot, F):
+    def ifunction(ts, t, X, Xdot, F):
         ts.getDM().getAppCtx().eval_residual(t, X, Xdot, F)
 
     @staticmethod
-    def _ijacobian(ts, t, X, Xdot, shift, J, Pm):
-        m = ts.getDM().getAppCtx()
-        m.eval_jacobian(t, X, Xdot, shift, Pm)
+    def ijacobian(ts, t, X, Xdot, shift, J, Pm):
+        dae = ts.getDM().getAppCtx()
+        dae.eval_jacobian(t, X, Xdot, shift, Pm)
         if J.handle != Pm.handle:
             J.assemble()
 
-    def initial_state(self, X):  # pragma: no cover - abstract
-        raise NotImplementedError
-
     # --------------------------------------------------------------- scales ----
     def field_scales(self):
-        """Typical magnitude of each field/global (used for vector atol and row scaling)."""
-        return {f.name: 1.0 for f in self.fields} | {g.name: 1.0 for g in self.globals}
+        sc = dict(self.model.field_scales())
+        for g in self.globals:
+            sc.setdefault(g.name, 1.0)
+        return sc
 
     def scale_vector(self, X):
         """X filled with the typical magnitude of each unknown."""
         sc = self.field_scales()
+        L = self.layout
         a = X.getArray()
-        n = (self.xe - self.xs) * self.dof
-        own = np.empty((self.xe - self.xs, self.dof))
+        own = np.empty(L.owned_shape + (self.dof,))
         for f in self.fields:
-            own[:, self.fidx[f.name]] = sc[f.name]
-        a[:n] = own.ravel()
-        if self.rank == self.gowner:
+            own[..., self.fidx[f.name]] = sc[f.name]
+        L.own_to_vec(own, a)
+        if self.rank == L.gowner:
             for g in self.globals:
-                a[n + self.gidx[g.name]] = sc.get(g.name, 1.0)
+                a[L.n_own * self.dof + self.gidx[g.name]] = sc.get(g.name, 1.0)
         return X
 
 

@@ -14,7 +14,7 @@ class Field:
     name: str
     unit: str
     meaning: str
-    grid: str = "cell"            # "cell": N cell averages; "face": N+1 face values
+    loc: str = "cell"             # a location of the model's grid: 1-D "cell" (N) | "face" (N+1); 2-D "cell"
     kind: str = "differential"    # "differential" (has d/dt) | "algebraic"
     split: str = ""               # fieldsplit group (defaults to the field name)
 
@@ -38,6 +38,7 @@ class Global:
     unit: str
     meaning: str
     split: str = ""
+    alias: str = ""               # also written as this root dataset of the run file (1-D: /v_b)
 
     @property
     def group(self) -> str:

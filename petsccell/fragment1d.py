@@ -36,24 +36,40 @@ import numpy as np
 
 from . import ad, laws
 from .ad import lift, where
-from .dae import StencilDAE
-from .fields import Field, Global
+from .fields import Field, Global, Observable
+from .layout import Grid1D
+from .model import Model
 
 V_SCALE = 0.1   # um/min: typical network velocity, used for row scaling and tolerances
 
-# the fields and the global unknown shared by the 1-D models (declared once)
+# the fields, the global unknown and the observables shared by the 1-D models (declared once)
 THETA = Field("theta", "1", "F-actin volume fraction", split="actin")
 INTEGRINS = (Field("c_f", "1/um^2", "free integrin", split="integrin"),
              Field("c_a", "1/um^2", "actin-bound integrin", split="integrin"),
              Field("c_s", "1/um^2", "substrate-bound integrin", split="integrin"),
              Field("c_sa", "1/um^2", "substrate- and actin-bound integrin", split="integrin"))
-VELOCITY = Field("v", "um/min", "network velocity relative to the cell, on faces", grid="face",
+VELOCITY = Field("v", "um/min", "network velocity relative to the cell, on faces", loc="face",
                  kind="algebraic", split="flow")
-V_B = Global("v_b", "um/min", "migration speed of the fragment", split="flow")
+V_B = Global("v_b", "um/min", "migration speed of the fragment", split="flow", alias="v_b")
+OBSERVABLES_1D = (
+    Observable("v_b", "um/min", "migration speed of the fragment (> 0: towards y = L)"),
+    Observable("actin_mass", "um", "F-actin mass int theta dy"),
+)
 
 
-class Fragment1D(StencilDAE):
+class Fragment1D(Model):
     """Shared pieces of the 1-D fragment models: geometry, transport and the integrin block."""
+
+    GLOBALS = (V_B,)
+    OBSERVABLES = OBSERVABLES_1D
+    headline = "v_b"
+
+    def __init__(self, P):
+        super().__init__(P)
+        self.N = P.N
+
+    def grid(self):
+        return Grid1D(self.P.N, stencil_width=1)
 
     # ----------------------------------------------------------- geometry ----
     def x_cells(self):
@@ -62,18 +78,22 @@ class Fragment1D(StencilDAE):
     def x_faces(self):
         return np.arange(self.N + 1) * self.P.h
 
-    def masks(self):
-        j, N = self.j, self.N
+    def coordinates(self):
+        return {"x": (self.x_cells(), "um", "cell centres in the cell frame"),
+                "x_faces": (self.x_faces(), "um", "faces in the cell frame")}
+
+    def masks(self, U):
+        (j,), N = U.index, self.N
         return dict(cell=j < N, left=j == 0, right=j == N, inner=(j >= 1) & (j <= N - 1),
                     last_cell=j == N - 1)
 
-    def cell_weights(self):
-        """h on the points that carry a cell, 0 on the inert point N."""
-        return np.where(self.j < self.N, self.P.h, 0.0)
+    def weights(self, U):
+        """h on the points that carry a cell, 0 on the point N (faces only)."""
+        return np.where(U.index[0] < self.N, self.P.h, 0.0)
 
-    def in_domain(self, U):
-        th = U.arr[:, self.fidx["theta"]]
-        return bool(np.all(np.isfinite(U.arr)) and np.all((th > 0.0) & (th < 1.0)))
+    def admissible(self, U):
+        th = ad.value(U.C("theta"))
+        return bool(np.all((th > 0.0) & (th < 1.0)))
 
     # ------------------------------------------------------- initial data ----
     def initial_fields(self):
@@ -84,34 +104,31 @@ class Fragment1D(StencilDAE):
         all other fields at their homogeneous values, velocities and pressure 0."""
         P, e = self.P, self.eq
         f = {}
-        for fl in self.fields:
-            f[fl.name] = np.full(self.npts, float(e.get(fl.name, 0.0)))
+        for fl in self.FIELDS:
+            n = self.N + 1 if fl.loc == "face" else self.N
+            f[fl.name] = np.full(n, float(e.get(fl.name, 0.0)))
         if P.perturb_time <= 0.0:
             f["theta"] = f["theta"] * self.perturbation_factor()
-        return f, {g.name: 0.0 for g in self.globals}
+        return f, {g.name: 0.0 for g in self.GLOBALS}
 
     def perturbation_factor(self):
-        """1 + A sin(pi (y/L - 1/2)) + B cos(pi (y/L - 1/2)) on the N+1 points (1 at the inert one)."""
+        """1 + A sin(pi (y/L - 1/2)) + B cos(pi (y/L - 1/2)) on the N cells."""
         P = self.P
-        s = np.pi * (np.append(self.x_cells(), P.L) / P.L - 0.5)
-        fac = 1.0 + P.perturb_amp * np.sin(s) + P.perturb_sym * np.cos(s)
-        fac[-1] = 1.0
-        return fac
-
-    def perturb(self, X):
-        """Multiply theta in X by the perturbation factor (the protocol at -cell_perturb_time)."""
-        fac = self.perturbation_factor()[self.xs:self.xe]
-        a = X.getArray()
-        n = (self.xe - self.xs) * self.dof
-        a[:n].reshape(-1, self.dof)[:, self.fidx["theta"]] *= fac
-
-    def initial_state(self, X):
-        f, g = self.initial_fields()
-        self.scatter_from(f, g, X)
+        s = np.pi * (self.x_cells() / P.L - 0.5)
+        return 1.0 + P.perturb_amp * np.sin(s) + P.perturb_sym * np.cos(s)
 
     def breakpoints(self):
         """Times at which the right-hand side or the state switches (steps land on them)."""
         return [self.P.perturb_time] if self.P.perturb_time > 0 else []
+
+    def at_breakpoint(self, t, f, g):
+        """The theta perturbation protocol at -cell_perturb_time."""
+        P = self.P
+        if P.perturb_time > 0 and abs(t - P.perturb_time) < 1e-12:
+            f = dict(f)
+            f["theta"] = f["theta"] * self.perturbation_factor()
+            return f, g, f"perturbation of theta applied at t = {t:g} min"
+        return None
 
     # ----------------------------------------------------------- operators ----
     def divergence(self, c, cm, cp, w0, w1, m, flux_left=0.0, flux_right=0.0, outside=None):
@@ -199,7 +216,7 @@ class Fragment1D(StencilDAE):
         relative to int |F_v| + |int F_u|, the F-actin mass int theta and its net assembly
         int R(theta)."""
         P = self.P
-        th, csa, v = f["theta"][:-1], f["c_sa"][:-1], f["v"]
+        th, csa, v = f["theta"], f["c_sa"], f["v"]
         vb = g["v_b"]
         ph = P.Phi0 * csa * th
         phf = np.concatenate([[ph[0]], 0.5 * (ph[1:] + ph[:-1]), [ph[-1]]])
@@ -215,39 +232,40 @@ class Fragment1D(StencilDAE):
                 "diagnostics/actin_mass": np.sum(P.h * th),
                 "diagnostics/actin_assembly": np.sum(P.h * laws.assembly(th, P)[0])}
 
-    def indicators_from_fields(self, f, g):
+    def observables(self, f, g):
+        return {"v_b": float(g["v_b"]), "actin_mass": float(np.sum(self.P.h * f["theta"]))}
+
+    def indicators(self, f, g):
         """Fig. CurvesFcsa's indicators from full arrays: the load |F_c| = |Phi0 theta v_c|
         per FA site and c_sa in the cell at the rear and at the (leading) tip.  The front
         is y = L for v_b >= 0 (at rest, v_b = 0, the rear is y = 0 by convention)."""
         P = self.P
-        th, csa, v = f["theta"][:-1], f["c_sa"][:-1], f["v"]
+        th, csa, v = f["theta"], f["c_sa"], f["v"]
         vb = g["v_b"]
         Fc = np.abs(P.Phi0 * th * (P.kappa * 0.5 * (v[1:] + v[:-1]) + vb))
         rear, tip = (0, -1) if vb >= 0 else (-1, 0)
         return {"Fc_rear": float(Fc[rear]), "Fc_tip": float(Fc[tip]),
                 "csa_rear": float(csa[rear]), "csa_tip": float(csa[tip])}
 
-    def indicators(self, X):
-        """The indicators of state X on every rank (collective)."""
-        data = self.gather(X)
-        out = self.indicators_from_fields(*data) if data is not None else None
-        return self.mpi.bcast(out, root=0) if self.size > 1 else out
-
-    def inert(self, U, name, sc, ref):
-        """Row of an unused cell slot at the last DMDA point: (u - ref)/scale = 0."""
-        return (U.C(name) - ref) / sc[name]
+    def mode_parity(self, f, field="theta"):
+        """'odd' or 'even' under the mirror y -> L - y of a (real) mode, from its ``field``
+        component on the cells, with the ratio of the smaller to the larger of
+        ||f -+ f(L - y)||.  Odd modes move the fragment (they carry v_b)."""
+        a = np.asarray(f[field])
+        r = a[::-1]
+        e, o = np.linalg.norm(a - r), np.linalg.norm(a + r)   # e small: even, o small: odd
+        return ("even", e / max(o, 1e-300)) if e < o else ("odd", o / max(e, 1e-300))
 
 
 class SimplifiedFragment(Fragment1D):
     """Sec. 4.3: myosin slaved to theta, varphi = Phi_u = 0, no tip polymerization (V = 0)."""
 
+    name = "simplified"
     FIELDS = (THETA, *INTEGRINS, VELOCITY)
-    GLOBALS = (V_B,)
-    stencil_width = 1
 
-    def __init__(self, P, comm=None, steady=False):
+    def __init__(self, P):
+        super().__init__(P)
         self.eq = self.homogeneous_equilibrium(P)
-        super().__init__(P, comm, steady)
 
     # ---------------------------------------------------------- equilibrium ----
     @staticmethod
@@ -264,7 +282,7 @@ class SimplifiedFragment(Fragment1D):
 
     # ------------------------------------------------------------- residual ----
     def residual(self, t, U, Ud):
-        P, sc, m = self.P, self.field_scales(), self.masks()
+        P, sc, m = self.P, self.field_scales(), self.masks(U)
         h = P.h
         th, thm = U.C("theta"), U.C("theta", -1)
         v0, v1, vm = U.C("v"), U.C("v", 1), U.C("v", -1)
@@ -275,14 +293,11 @@ class SimplifiedFragment(Fragment1D):
         # F-actin mass balance (MassBalance): zero flux at the tips (v~ = 0 there)
         R = lift(laws.assembly(ad.value(th), P), th)
         div = self.divergence(th, thm, U.C("theta", 1), v0, v1, m)
-        rows["theta"] = where(m["cell"], (Ud.C("theta") + div - R) / sc["theta"],
-                              self.inert(U, "theta", sc, self.eq["theta"]))
+        rows["theta"] = (Ud.C("theta") + div - R) / sc["theta"]
 
         # integrins (dtcf)-(dtcsa); v_c = kappa v~ + v_b at cell centres
         vc_cell = kap * 0.5 * (v0 + v1) + vb
-        irows = self.integrin_rows(U, Ud, m, vc_cell, sc, (kap * v0, kap * v1), -vb)
-        for name, r in irows.items():
-            rows[name] = where(m["cell"], r, self.inert(U, name, sc, self.eq[name]))
+        rows.update(self.integrin_rows(U, Ud, m, vc_cell, sc, (kap * v0, kap * v1), -vb))
 
         # Stokes (varphi = 0 so p is constant and drops out) on the dual cell of face j
         S0 = lift(laws.stress_simplified(ad.value(th), P), th)
@@ -299,3 +314,18 @@ class SimplifiedFragment(Fragment1D):
         grows = {"v_b": wts * Phi * vc_face / gscale}
         return rows, grows
 
+
+def dispersion_simplified(P, theta, c_sa, k):
+    """Continuum growth rate of a Fourier mode exp(i k y) of the homogeneous state of the
+    simplified model (theta branch; v_b = 0, valid for the even modes on [0, L]):
+
+        lambda(k) = theta S' k^2/(mu theta k^2 + kappa Phi) + R',
+
+    S = psi - sigma at theta, Phi = Phi0 c_sa theta, R' = dR/dtheta.  Returns lambda(k) and
+    the k -> infinity limit S'/mu + R'."""
+    _, dS = laws.stress_simplified(np.asarray(theta, dtype=float), P)
+    _, dR = laws.assembly(np.asarray(theta, dtype=float), P)
+    Phi = P.Phi0 * c_sa * theta
+    k2 = np.asarray(k, dtype=float) ** 2
+    lam = theta * dS * k2 / (P.mu * theta * k2 + P.kappa * Phi) + dR
+    return lam, float(dS / P.mu + dR)

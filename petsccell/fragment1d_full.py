@@ -36,22 +36,18 @@ import numpy as np
 
 from . import ad, laws
 from .ad import lift, where
+from .ad import minimum
 from .fields import Conserved, Field
-from .fragment1d import INTEGRINS, THETA, V_B, V_SCALE, VELOCITY, Fragment1D
-
-
-def minimum(a, b):
-    """min(a, b) with the derivative of the selected branch (semismooth Newton = active set)."""
-    return where(ad.value(a) <= ad.value(b), a, b)
+from .fragment1d import INTEGRINS, THETA, V_SCALE, VELOCITY, Fragment1D
 
 
 class FullFragment(Fragment1D):
     """Sec. 4.2: the full model with myosin, two-phase flow and tip polymerization."""
 
-    GLOBALS = (V_B,)
-    stencil_width = 1
+    name = "full"
 
-    def __init__(self, P, comm=None, steady=False):
+    def __init__(self, P):
+        super().__init__(P)
         star = P.readings["myosin"] == "star"
         kind_m = "algebraic" if star else "differential"
         self.FIELDS = (
@@ -63,7 +59,6 @@ class FullFragment(Fragment1D):
         )
         self.eq = self.homogeneous_equilibrium(P)
         self.s_force = 1.0 if P.readings["force_sign"] == "zeroforce" else -1.0
-        super().__init__(P, comm, steady)
 
     def conserved_quantities(self):
         """Total myosin int (m_f + m_b): zero flux of m_f, zero inflow of m_b (dynamic myosin)."""
@@ -120,17 +115,17 @@ class FullFragment(Fragment1D):
         dv = P.Phi_u * P.L * vb
         return P.tau0 + ad.pos(-self.s_force * dv), P.tau0 + ad.pos(self.s_force * dv)
 
-    def pulse(self, t):
+    def pulse(self, t, U):
         """alpha_m^+ chi(y) chi(t) on the owned cells [1/min]."""
         P = self.P
         if P.pulse_rate <= 0 or not (P.pulse_start <= t < P.pulse_start + P.pulse_duration):
             return 0.0
-        xc = (self.j + 0.5) * P.h
+        xc = (U.index[0] + 0.5) * P.h
         return P.pulse_rate * (xc < P.pulse_width * P.L)
 
     # ------------------------------------------------------------- residual ----
     def residual(self, t, U, Ud):
-        P, sc, m = self.P, self.field_scales(), self.masks()
+        P, sc, m = self.P, self.field_scales(), self.masks(U)
         h, kap = P.h, P.kappa
         C = U.C
         th, thm, thp = C("theta"), C("theta", -1), C("theta", 1)
@@ -156,7 +151,7 @@ class FullFragment(Fragment1D):
             rows["m_b"] = (mb - mbs) / sc["m_b"]
         else:
             dm = lift(laws.myosin_unbinding_quadratic(ad.value(a), P), a)
-            react = P.alpha_m * a * mf - dm * mb + self.pulse(t) * mf
+            react = P.alpha_m * a * mf - dm * mb + self.pulse(t, U) * mf
             # free myosin: zero total flux at the tips; cytosol velocity w~ = -theta v~/(1-theta)
             w0 = -0.5 * (g0 + gm) * v0
             w1 = -0.5 * (g0 + thp / (1.0 - thp)) * v1
@@ -171,8 +166,6 @@ class FullFragment(Fragment1D):
         # --- integrins
         vc_cell = kap * 0.5 * (v0 + v1) + vb
         rows.update(self.integrin_rows(U, Ud, m, vc_cell, sc, (kap * v0, kap * v1), -vb))
-        for name in [f.name for f in self.fields if f.grid == "cell" and f.name != "p"]:
-            rows[name] = where(m["cell"], rows[name], self.inert(U, name, sc, self.eq[name]))
 
         # --- stresses at cell centres j and j-1: Sigma = mu theta v~_y + S - p
         def stress(thx, mbx, vl, vr, px):
@@ -198,10 +191,10 @@ class FullFragment(Fragment1D):
         # left half cell (which holds -p_0) in the p slot of cell 0
         rows["v"] = where(m["left"], compL, where(m["right"], compR, stokes))
 
-        # --- pressure rows: left half cell, Darcy on the interior faces, inert at point N
+        # --- pressure rows: left half cell, Darcy on the interior faces (point N: unused slot)
         pscale = sc["p"]
         darcy = ((p0 - pm) - h * P.varphi * 0.5 * (g0 + gm) * v0) / pscale
-        rows["p"] = where(m["left"], left_half, where(m["right"], (p0 - 0.0) / pscale, darcy))
+        rows["p"] = where(m["left"], left_half, darcy)
 
         # --- v_b: integral force balance (= sum of all Stokes rows)
         wts = self.trapezoid_weights(m)
@@ -227,7 +220,7 @@ class FullFragment(Fragment1D):
         and the total myosin int (m_f + m_b)."""
         d = super().diagnostics(f, g)
         P = self.P
-        th, mb, p, v = f["theta"][:-1], f["m_b"][:-1], f["p"][:-1], f["v"]
+        th, mb, p, v = f["theta"], f["m_b"], f["p"], f["v"]
         tauL, tauR = self.tensions(g["v_b"])
         gL, gR = th[0] / (1 - th[0]), th[-1] / (1 - th[-1])
         for side, thc, V, ptip, mbc, tau in (
@@ -243,5 +236,5 @@ class FullFragment(Fragment1D):
             d[f"tips/drive_{side}"] = one(D)
             d[f"tips/resistance_{side}"] = one(r)
             d[f"tips/theta_{side}"] = thc
-        d["diagnostics/myosin_total"] = np.sum(P.h * (f["m_f"][:-1] + f["m_b"][:-1]))
+        d["diagnostics/myosin_total"] = np.sum(P.h * (f["m_f"] + f["m_b"]))
         return d

@@ -1,5 +1,15 @@
-"""The model registry: -cell_model name -> model class."""
+"""The model registry (-cell_model name -> model class) and the one way to build a system."""
 from .fragment1d import SimplifiedFragment
 from .fragment1d_full import FullFragment
 
-MODELS = {"simplified": SimplifiedFragment, "full": FullFragment}
+MODELS = {cls.name: cls for cls in (SimplifiedFragment, FullFragment)}
+
+
+def make(P, comm=None, steady=False):
+    """The DAE of the configuration ``P.model`` with parameters P (``petsccell.dae.DAE``)."""
+    from .dae import DAE
+    try:
+        cls = MODELS[P.model]
+    except KeyError:
+        raise ValueError(f"unknown model '{P.model}' (one of {', '.join(MODELS)})") from None
+    return DAE(cls(P), comm=comm, steady=steady)

@@ -1,11 +1,14 @@
 """HDF5 output written as the run goes (rank 0, h5py in SWMR mode).
 
 Contract (later issues and users rely on it):
-  /t (n,) min                          /v_b (n,) um/min
-  /x (N,) cell centres in the cell frame, um      /x_faces (N+1,) um
-  /fields/<name> (n, N) for each cell field; /fields/v (n, N+1) on the faces
-  /force/F (n, N+1) traction Phi0 c_sa theta v_c on the faces, Pa/um; /force/F_c (n, N) Pa um
-  /diagnostics/<name> (n,) scalar diagnostics (force_balance, actin_mass, ...)
+  /t (n,) min
+  /globals/<name> (n,) every global unknown (1-D: v_b; 2-D: V_x, V_y), and the alias a
+      global declares (1-D: /v_b)
+  /observables/<name> (n,) every observable the model declares
+  /fields/<name> (n,) + the shape of the field's location (1-D: N cells or N+1 faces)
+  the model's static coordinates (1-D: /x (N,) cell centres, /x_faces (N+1,), um)
+  the model's diagnostics (1-D: /force/F (n, N+1) Pa/um, /force/F_c (n, N) Pa um,
+      /diagnostics/<name> (n,) scalars such as force_balance, actin_mass)
   /run/finished (0/1), /run/stats (k,) with names in its attribute 'names'
   root attributes: every parameter value, the readings, units, versions, command line.
 Records are written and flushed at least once a second of wall time (and every 256
@@ -30,21 +33,28 @@ class RunWriter:
         f = h5py.File(path, "w", libver="latest")
         for k, v in attrs.items():
             f.attrs[k] = v if not isinstance(v, (dict, list, tuple)) else json.dumps(v)
-        N = model.N
-        f.create_dataset("x", data=model.x_cells())
-        f.create_dataset("x_faces", data=model.x_faces())
-        f["x"].attrs["unit"] = "um"
-        f["x_faces"].attrs["unit"] = "um"
+        mdl = model.model
+        for name, (arr, unit, meaning) in mdl.coordinates().items():
+            f.create_dataset(name, data=arr)
+            f[name].attrs["unit"] = unit
+            f[name].attrs["meaning"] = meaning
+        f.attrs["signature"] = json.dumps(model.signature())
         self.f = f
         self.ds = {}
         self._mk("t", (), "min")
-        self._mk("v_b", (), "um/min")
+        self.globals = list(mdl.GLOBALS)
+        for g in self.globals:
+            self._mk("globals/" + g.name, (), g.unit, g.meaning)
+            if g.alias:
+                self._mk(g.alias, (), g.unit, g.meaning)
+        self.obs_names = [o.name for o in mdl.OBSERVABLES]
+        for o in mdl.OBSERVABLES:
+            self._mk("observables/" + o.name, (), o.unit, o.meaning)
         for fl in model.fields:
-            n = N + 1 if fl.grid == "face" else N
-            self._mk("fields/" + fl.name, (n,), fl.unit, fl.meaning)
-        for name, (shape, unit) in model.diagnostic_layout().items():
+            self._mk("fields/" + fl.name, tuple(model.grid.location_shape(fl.loc)), fl.unit, fl.meaning)
+        for name, (shape, unit) in mdl.diagnostic_layout().items():
             self._mk(name, shape, unit)
-        self.diag_names = list(model.diagnostic_layout())
+        self.diag_names = list(mdl.diagnostic_layout())
         self.f.create_dataset("run/finished", data=np.int64(0))
         self.stats_names = list(stats_names)
         st = self.f.create_dataset("run/stats", data=np.full(len(self.stats_names), np.nan))
@@ -63,13 +73,18 @@ class RunWriter:
             ds.attrs["meaning"] = meaning
         self.ds[name] = ds
 
-    def write(self, t, fields, globals_, diag):
+    def write(self, t, fields, globals_, obs, diag):
         """Queue one record; records reach the file (and are flushed) at least every
         ``flush_s`` seconds of wall time and every ``flush_n`` records."""
-        rec = {"t": t, "v_b": globals_["v_b"]}
+        rec = {"t": t}
+        for g in self.globals:
+            rec["globals/" + g.name] = globals_[g.name]
+            if g.alias:
+                rec[g.alias] = globals_[g.name]
+        for name in self.obs_names:
+            rec["observables/" + name] = obs[name]
         for fl in self.model.fields:
-            a = fields[fl.name]
-            rec["fields/" + fl.name] = a if fl.grid == "face" else a[:-1]
+            rec["fields/" + fl.name] = fields[fl.name]
         for name in self.diag_names:
             rec[name] = diag[name]
         self.buf.append(rec)
@@ -103,9 +118,9 @@ class RunWriter:
 
 
 def read_state(path, model, index=-1):
-    """Fields and globals of record ``index`` of a run file, as full arrays over the N+1
-    DMDA points (cell fields padded with their homogeneous value at the inert point).
-    Raises ValueError (one line) if the file does not fit the model."""
+    """Fields and globals of record ``index`` of a run file, as natural-order arrays in
+    each field's location shape.  Raises ValueError (one line) if the file does not fit
+    the model (a DAE)."""
     import h5py
     try:
         f = h5py.File(path, "r", swmr=True)
@@ -120,12 +135,17 @@ def read_state(path, model, index=-1):
             if key not in f:
                 raise ValueError(f"restart file '{path}' has no field '{fl.name}' (model {model.P.model}?)")
             a = np.asarray(f[key][index], dtype=float)
-            n = model.N + 1 if fl.grid == "face" else model.N
-            if a.shape != (n,):
-                raise ValueError(f"restart file '{path}': field '{fl.name}' has {a.shape[0]} values, "
-                                 f"the model needs {n} (same -cell_N?)")
-            if fl.grid != "face":
-                a = np.append(a, model.eq.get(fl.name, 0.0))
+            n = tuple(model.grid.location_shape(fl.loc))
+            if a.shape != n:
+                raise ValueError(f"restart file '{path}': field '{fl.name}' has shape {a.shape}, "
+                                 f"the model needs {n} (same grid?)")
             out[fl.name] = a
-        g = {"v_b": float(f["v_b"][index])}
+        g = {}
+        for gl in model.model.GLOBALS:
+            key = "globals/" + gl.name
+            if key not in f and gl.alias and gl.alias in f:
+                key = gl.alias
+            if key not in f:
+                raise ValueError(f"restart file '{path}' has no global unknown '{gl.name}'")
+            g[gl.name] = float(f[key][index])
     return out, g

@@ -15,8 +15,8 @@ import time
 import numpy as np
 from petsc4py import PETSc
 
-from . import __version__
-from .models import MODELS
+from . import __version__, solvers
+from .models import make
 
 
 class SimulationError(RuntimeError):
@@ -24,7 +24,7 @@ class SimulationError(RuntimeError):
 
 
 STATS = ("wall_time", "steps", "rejected_steps", "snes_failures", "newton_its", "linear_its",
-         "residual_evals", "jacobian_evals", "final_t", "final_v_b", "n_outputs")
+         "residual_evals", "jacobian_evals", "final_t", "n_outputs")
 
 
 def _default_option(prefix, name, value):
@@ -38,13 +38,14 @@ class Simulation:
     def __init__(self, P, comm=None, output=None, attrs=None, log=print, options_prefix=None):
         self.P = P
         self.comm = comm or PETSc.COMM_WORLD
-        self.model = MODELS[P.model](P, self.comm)
+        self.model = make(P, self.comm)        # the DAE: model + layout
         self.output = output
         self.attrs = attrs or {}
         self.log = log if self.comm.getRank() == 0 else (lambda *a, **k: None)
         self.prefix = options_prefix
         self.failure = None
-        self.records = []          # (t, v_b) in memory, for summaries/tests
+        self._t_end = None
+        self.records = []          # (t, headline observable) in memory, for summaries/tests
         self.diag = {}             # scalar diagnostics per record (rank 0)
 
     # --------------------------------------------------------------- solvers ----
@@ -59,8 +60,8 @@ class Simulation:
         ts.setEquationType(PETSc.TS.EquationType.DAE_IMPLICIT_INDEX1)
         F = m.createGlobalVec()
         J = m.matrix()
-        ts.setIFunction(m._ifunction, F)
-        ts.setIJacobian(m._ijacobian, J, J)
+        ts.setIFunction(m.ifunction, F)
+        ts.setIJacobian(m.ijacobian, J, J)
         ts.setMaxTime(P.t_final)
         ts.setMaxSteps(10**9)
         ts.setExactFinalTime(PETSc.TS.ExactFinalTime.MATCHSTEP)
@@ -72,13 +73,7 @@ class Simulation:
         snes = ts.getSNES()
         snes.setType(PETSc.SNES.Type.NEWTONLS)
         snes.setTolerances(rtol=1e-10, atol=1e-10, stol=1e-14, max_it=30)
-        ksp = snes.getKSP()
-        ksp.setType(PETSc.KSP.Type.PREONLY)
-        pc = ksp.getPC()
-        if self.comm.getSize() == 1:
-            pc.setType(PETSc.PC.Type.LU)
-        else:
-            pc.setType(PETSc.PC.Type.REDUNDANT)
+        solvers.direct(snes.getKSP(), m)
         if P.jac == "fd":
             snes.setUseFD(False)
             _default_option(self.prefix, "snes_fd_color", "")
@@ -95,13 +90,13 @@ class Simulation:
 
     # ------------------------------------------------------------ initial data ----
     def initial(self):
-        """Initial fields, with the algebraic unknowns (v~, v_b) made consistent."""
+        """Initial fields, with the algebraic unknowns made consistent."""
         m = self.model
         X = m.createGlobalVec()
         if self.P.restart:
             from .output import read_state
             f, g = read_state(self.P.restart, m)
-            m.scatter_from(f, g, X)
+            m.scatter(f, g, X)
         else:
             m.initial_state(X)
         reason = m.solve_algebraic(0.0, X)
@@ -159,51 +154,64 @@ class Simulation:
 
     def _integrate(self, ts, X):
         """ts.solve segment by segment, so that steps land on the protocol switch times."""
-        P, m = self.P, self.model
+        m = self.model
         t_end = ts.getMaxTime()
-        stops = sorted(b for b in m.breakpoints() if ts.getTime() < b < t_end) + [t_end]
+        self._t_end = t_end
+        stops = sorted(b for b in m.model.breakpoints() if ts.getTime() < b < t_end) + [t_end]
         for tb in stops:
             ts.setMaxTime(tb)
             ts.solve(X)
             if self.failure is not None or ts.getConvergedReason() < 0 or self.steady:
                 break
             if tb < t_end:     # re-make the algebraic unknowns consistent with the new RHS
-                if P.perturb_time > 0 and abs(tb - P.perturb_time) < 1e-12:
-                    m.perturb(X)
-                    self.log(f"  perturbation of theta applied at t = {tb:g} min")
+                self._switch(tb, X)
                 if m.solve_algebraic(tb, X) < 0:
                     self.failure = f"no consistent state after the switch at t = {tb:g} min"
                     break
         ts.setMaxTime(t_end)
 
+    def _switch(self, tb, X):
+        """The model's state change at the protocol switch time tb (if any)."""
+        m = self.model
+        data = m.gather(X)
+        res = m.model.at_breakpoint(tb, *data) if data is not None else None
+        res = m.mpi.bcast(res, root=0) if m.size > 1 else res
+        if res is not None:
+            f, g, msg = res
+            m.scatter(f, g, X)
+            self.log(f"  {msg}")
+
     def stats(self, ts, X):
-        g = m_globals = self.model._globals(X)
-        return {"wall_time": time.perf_counter() - self._t_wall0, "steps": ts.getStepNumber(),
-                "rejected_steps": ts.getStepRejections(), "snes_failures": ts.getSNESFailures(),
-                "newton_its": ts.getSNESIterations(), "linear_its": ts.getKSPIterations(),
-                "residual_evals": self.model.counters["residual"],
-                "jacobian_evals": self.model.counters["jacobian"],
-                "final_t": ts.getTime(), "final_v_b": m_globals["v_b"] if g else float("nan")}
+        obs = self.model.observables(X)
+        st = {"wall_time": time.perf_counter() - self._t_wall0, "steps": ts.getStepNumber(),
+              "rejected_steps": ts.getStepRejections(), "snes_failures": ts.getSNESFailures(),
+              "newton_its": ts.getSNESIterations(), "linear_its": ts.getKSPIterations(),
+              "residual_evals": self.model.counters["residual"],
+              "jacobian_evals": self.model.counters["jacobian"], "final_t": ts.getTime()}
+        st.update({"final_" + k: v for k, v in obs.items()})
+        return st
 
     # ---------------------------------------------------------------- monitor ----
     def _write(self, t, X):
-        data = self.model.gather(X)
-        vb = None
+        dae = self.model
+        data = dae.gather(X)
+        head = None
         if data is not None:
             f, g = data
-            if not all(np.all(np.isfinite(a)) for a in f.values()) or not np.isfinite(g["v_b"]):
+            if not all(np.all(np.isfinite(a)) for a in f.values()) or not all(np.isfinite(list(g.values()))):
                 self.failure = f"non-finite state at t = {t:.6g} min"
-            diag = self.model.diagnostics(f, g)
+            obs = dae.model.observables(f, g)
+            diag = dae.model.diagnostics(f, g)
             for k, v in diag.items():
                 if np.ndim(v) == 0:
                     self.diag.setdefault(k, []).append(float(v))
             if self.writer is not None:
-                self.writer.write(t, f, g, diag)
-            vb = g["v_b"]
-        vb = self.comm.tompi4py().bcast(vb, root=0)
+                self.writer.write(t, f, g, obs, diag)
+            head = obs[dae.model.headline]
+        head = self.comm.tompi4py().bcast(head, root=0)
         fail = self.comm.tompi4py().bcast(self.failure, root=0)
         self.failure = fail
-        self.records.append((t, vb))
+        self.records.append((t, head))
 
     def _record(self, t, X):
         self._write(t, X)
@@ -240,7 +248,7 @@ class Simulation:
                 self._write(t, X)
             else:
                 # BDF interpolation of the differential unknowns, then the algebraic ones
-                # (v~, v_b) projected back onto the constraints at that time
+                # projected back onto the constraints at that time
                 ts.interpolate(self._next_out, self._Y)
                 if self.model.solve_algebraic(self._next_out, self._Y, prefix="output_", lag=5) < 0:
                     self.failure = f"projection of the output state at t = {self._next_out:g} min failed"
@@ -255,9 +263,11 @@ class Simulation:
             due = self.comm.tompi4py().bcast(due, root=0)
         if due:
             self._t_last = now
-            vb = self.model._globals(X)["v_b"]
-            self.log(f"  t = {t:10.4f} / {P.t_final:g} min  ({100 * t / P.t_final:5.1f}%)  "
-                     f"v_b = {vb:+.6e} um/min  dt = {ts.getTimeStep():.3e}  step {step}  "
+            name = self.model.model.headline
+            val = self.model.observables(X)[name]
+            t_end = ts.getMaxTime() if self._t_end is None else self._t_end
+            self.log(f"  t = {t:10.4f} / {t_end:g} min  ({100 * t / t_end:5.1f}%)  "
+                     f"{name} = {val:+.6e}  dt = {ts.getTimeStep():.3e}  step {step}  "
                      f"Newton {ts.getSNESIterations()}  [{now - self._t_wall0:.1f} s]")
 
 

@@ -1,9 +1,8 @@
-"""Linear stability of a steady state of a StencilDAE on one rank (dense, numpy only).
+"""Linear stability of a steady state of a DAE (``petsccell.dae.DAE``).
 
 The DAE F(t, U, U') = 0 is semi-explicit index 1: differential unknowns d (fields of kind
 "differential") with F_d = B_dd U_d' + f_d(U), algebraic unknowns a (fields of kind
-"algebraic", the global unknowns such as v_b, and the inert identity rows of the unused
-cell slots of the last DMDA point) with 0 = f_a(U).  Linearizing about a steady state X,
+"algebraic", the global unknowns, and the identity rows of unused slots) with 0 = f_a(U).  Linearizing about a steady state X,
 eliminating the algebraic unknowns (J_aa invertible for index 1) gives
 
     B_dd x' = -S x,    S = J_dd - J_da J_aa^{-1} J_ad,
@@ -21,7 +20,7 @@ the analytic Jacobian takes sign(0) = 0 there (the homogeneous state has F_c = 0
 from __future__ import annotations
 
 import numpy as np
-from .dae import _dense_on_zero
+from .dae import _dense_on_zero, _gather_on_zero
 
 
 def _jacobians(model, X, t=0.0):
@@ -47,11 +46,10 @@ def index_sets(model, B):
 
     Differential: entries of fields of kind "differential" whose J_Udot row is nonzero;
     algebraic: everything else (algebraic fields, globals, inert rows)."""
-    n = model.ntot
-    diff = np.zeros(n, dtype=bool)
-    for f in model.fields:
-        if f.kind == "differential":
-            diff[model.gindex(np.arange(model.npts), model.fidx[f.name])] = True
+    X = model.createGlobalVec()
+    X.getArray()[:] = model.kind_mask("differential")
+    diff = _gather_on_zero(X) > 0.5
+    X.destroy()
     nonzero_row = np.any(B != 0.0, axis=1)
     diff &= nonzero_row
     return np.flatnonzero(diff), np.flatnonzero(~diff)
@@ -115,25 +113,8 @@ def homogeneous_state(model):
     return X
 
 
-def dispersion_simplified(P, theta, c_sa, k):
-    """Continuum growth rate of a Fourier mode exp(i k y) of the homogeneous state of the
-    simplified model (theta branch; v_b = 0, valid for the even modes on [0, L]):
-
-        lambda(k) = theta S' k^2/(mu theta k^2 + kappa Phi) + R',
-
-    S = psi - sigma at theta, Phi = Phi0 c_sa theta, R' = dR/dtheta.  Returns lambda(k) and
-    the k -> infinity limit S'/mu + R'."""
-    from . import laws
-    _, dS = laws.stress_simplified(np.asarray(theta, dtype=float), P)
-    _, dR = laws.assembly(np.asarray(theta, dtype=float), P)
-    Phi = P.Phi0 * c_sa * theta
-    k2 = np.asarray(k, dtype=float) ** 2
-    lam = theta * dS * k2 / (P.mu * theta * k2 + P.kappa * Phi) + dR
-    return lam, float(dS / P.mu + dR)
-
-
 __all__ = ["leading_eigenvalues", "reduced_operator", "index_sets", "homogeneous_state",
-           "dispersion_simplified"]
+           "rightmost_eigenvalues", "mode_parity"]
 
 
 def rightmost_eigenvalues(model, X, k=6, sigma=0.05, m=60, t=0.0, seed=0, vectors=False):
@@ -155,10 +136,10 @@ def rightmost_eigenvalues(model, X, k=6, sigma=0.05, m=60, t=0.0, seed=0, vector
     model.eval_jacobian(t, X, Xd, 0.0, J0)
     model.eval_jacobian(t, X, Xd, 1.0, J1)
     model.eval_jacobian(t, X, Xd, sigma, Js)
+    from . import solvers
     ksp = PETSc.KSP().create(comm=model.comm)
     ksp.setOptionsPrefix("eig_")
-    ksp.setType(PETSc.KSP.Type.PREONLY)
-    ksp.getPC().setType(PETSc.PC.Type.LU if model.size == 1 else PETSc.PC.Type.REDUNDANT)
+    solvers.direct(ksp, model)
     ksp.setOperators(Js)
     ksp.setFromOptions()
     n = X.getSize()
@@ -216,16 +197,13 @@ def rightmost_eigenvalues(model, X, k=6, sigma=0.05, m=60, t=0.0, seed=0, vector
     return (out, vecs) if vectors else out
 
 
-def mode_parity(model, vec, field="theta"):
-    """'odd' or 'even' under the mirror y -> L - y of a (real) mode of a 1-D fragment
-    model, from its ``field`` component on the cells, with the ratio of the smaller to the
-    larger of ||f -+ f(L - y)||.  Odd modes move the fragment (they carry v_b)."""
+def mode_parity(model, vec):
+    """The model's symmetry class of a (real) mode ``vec`` of the DAE ``model``
+    (``Model.mode_parity`` on its natural-order fields; 1-D: 'odd'/'even' under the
+    mirror y -> L - y, with the ratio of the smaller to the larger part), or None if the
+    model has no symmetry to test.  Collective."""
     data = model.gather(vec)
-    if data is None:
-        out = None
-    else:
-        f = data[0][field][:-1]
-        r = f[::-1]
-        a, b = np.linalg.norm(f - r), np.linalg.norm(f + r)   # a small: even, b small: odd
-        out = ("even", a / max(b, 1e-300)) if a < b else ("odd", b / max(a, 1e-300))
+    out = None
+    if data is not None and hasattr(model.model, "mode_parity"):
+        out = model.model.mode_parity(data[0])
     return model.mpi.bcast(out, root=0) if model.size > 1 else out

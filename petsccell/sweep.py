@@ -25,8 +25,27 @@ from petsc4py import PETSc
 
 from . import params as prm
 
-COLUMNS = ["index", "value", "status", "v_b", "v_b_direct", "steady", "t_end", "Fc_rear", "Fc_tip",
-           "csa_rear", "csa_tip", "eig_re", "eig_im", "stable", "steps", "newton_its", "wall", "message"]
+# per-point columns; "head"/"head_direct" are the model's headline observable (1-D: v_b) at the end
+# of the transient run and at the direct steady solve; the model's indicators follow "t_end"
+COLUMNS = ["index", "value", "status", "head", "head_direct", "steady", "t_end",
+           "eig_re", "eig_im", "stable", "steps", "newton_its", "wall", "message"]
+
+
+def columns(rows):
+    """COLUMNS with the indicator columns of the rows inserted after t_end."""
+    ind = []
+    for r in rows:
+        for k in r.get("indicators", {}) or {}:
+            if k not in ind:
+                ind.append(k)
+    i = COLUMNS.index("t_end") + 1
+    return COLUMNS[:i] + ind + COLUMNS[i:]
+
+
+def _flat(r):
+    d = {k: v for k, v in r.items() if k != "indicators"}
+    d.update(r.get("indicators") or {})
+    return d
 
 
 def sweep_values(P):
@@ -80,16 +99,17 @@ def solve_point(P, index, value, comm, save_path=None):
         sim = Simulation(Q, comm=comm, output=save_path)
         st = sim.run()
         X = sim.X
-        row.update(v_b=st["final_v_b"], steady=bool(sim.steady), t_end=st["final_t"], steps=st["steps"],
-                   newton_its=st["newton_its"])
-        row.update(sim.model.indicators(X))
+        head = sim.model.model.headline
+        row.update(headline=head, head=st["final_" + head], steady=bool(sim.steady), t_end=st["final_t"],
+                   steps=st["steps"], newton_its=st["newton_its"])
+        row["indicators"] = sim.model.indicators(X)
         if P.sweep_polish:
             try:
                 sm, Xs = steady_model_from(sim.model, X)
                 S = SteadySolver(sm)
                 pt = S.solve(Xs)
-                row["v_b_direct"] = pt.v_b
-                row.update(sm.indicators(pt.X))
+                row["head_direct"] = pt.value
+                row["indicators"] = sm.indicators(pt.X)
                 S.classify(pt)
                 if len(pt.eigs):
                     row.update(eig_re=float(pt.eigs[0].real), eig_im=float(pt.eigs[0].imag),
@@ -135,7 +155,7 @@ def run_sweep(P, argv, log=print):
             with open(tmp, "w") as fh:
                 json.dump(row, fh)
             os.replace(tmp, _point_file(out, i))
-            msg = (f"v_b = {row['v_b']:+.6e} um/min" + (" (steady)" if row["steady"] else " (not steady)")
+            msg = (f"{row['headline']} = {row['head']:+.6e}" + (" (steady)" if row["steady"] else " (not steady)")
                    if row["status"] == "ok" else f"FAILED: {row['message']}")
             print(f"  [group {color}] point {i + 1}/{len(values)}: {P.sweep} = {val:.6g}: {msg}  "
                   f"[{row['wall']:.1f} s]", flush=True)
@@ -151,29 +171,37 @@ def run_sweep(P, argv, log=print):
     return rows
 
 
+def column_name(k, P, head):
+    """The name of column k in the tables: the swept parameter, the headline observable."""
+    return {"value": P.sweep, "head": head, "head_direct": head + "_direct"}.get(k, k)
+
+
 def write_tables(out, P, rows, argv):
+    cols = columns(rows)
+    head = next((r["headline"] for r in rows if r.get("headline")), "headline")
+    flat = [_flat(r) for r in rows]
     with open(os.path.join(out, "sweep.csv"), "w", newline="") as fh:
-        w = csv.DictWriter(fh, fieldnames=[c if c != "value" else P.sweep for c in COLUMNS])
+        w = csv.DictWriter(fh, fieldnames=[column_name(c, P, head) for c in cols])
         w.writeheader()
-        for r in rows:
-            w.writerow({(k if k != "value" else P.sweep): r.get(k) for k in COLUMNS})
+        for r in flat:
+            w.writerow({column_name(k, P, head): r.get(k) for k in cols})
     import h5py
     with h5py.File(os.path.join(out, "sweep.h5"), "w") as f:
-        for k in COLUMNS:
-            col = [r.get(k) for r in rows]
+        for k in cols:
+            col = [r.get(k) for r in flat]
             if k in ("status", "message"):
                 f.create_dataset(k, data=np.array([str(c) for c in col], dtype=h5py.string_dtype()))
             else:
-                f.create_dataset(P.sweep if k == "value" else k,
+                f.create_dataset(column_name(k, P, head),
                                  data=np.array([np.nan if c is None else float(c) for c in col]))
         f.attrs["param"] = P.sweep
         f.attrs["command_line"] = " ".join(argv)
         for k, v in P.readings.items():
             f.attrs[f"reading:{k}"] = v
-    plot_sweep(os.path.join(out, "sweep.png"), P.sweep, rows)
+    plot_sweep(os.path.join(out, "sweep.png"), P.sweep, flat, head)
 
 
-def plot_sweep(png, name, rows):
+def plot_sweep(png, name, rows, head):
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
@@ -181,7 +209,7 @@ def plot_sweep(png, name, rows):
     if not ok:
         return
     x = np.array([r["value"] for r in ok])
-    vb = np.array([r["v_b_direct"] if r["v_b_direct"] is not None else r["v_b"] for r in ok])
+    vb = np.array([r["head_direct"] if r["head_direct"] is not None else r["head"] for r in ok])
     st = [r["stable"] for r in ok]
     fig, ax = plt.subplots(1, 2, figsize=(11, 4))
     logx = x.min() > 0 and x.max() / x.min() > 50
@@ -190,21 +218,17 @@ def plot_sweep(png, name, rows):
     for xi, vi, s in zip(x, np.abs(vb), st):
         a.plot(xi, vi, "o", color="k" if s is not False else "r", mfc="k" if s else "w")
     a.set_xlabel(name)
-    a.set_ylabel("|v_b| [um/min]")
-    a.set_title("migration speed (open/red: unstable or unknown)", fontsize=9)
+    a.set_ylabel(f"|{head}|")
+    a.set_title(f"|{head}| (open/red: unstable or unknown)", fontsize=9)
     a = ax[1]
-    a.plot(x, [r["Fc_rear"] for r in ok], "k-", lw=2, label="|F_c| rear")
-    a.plot(x, [r["Fc_tip"] for r in ok], "k-", lw=0.8, label="|F_c| tip")
-    a.set_ylabel("|F_c| [Pa um]")
-    b = a.twinx()
-    b.plot(x, [r["csa_rear"] for r in ok], "b--", lw=2, label="c_sa rear")
-    b.plot(x, [r["csa_tip"] for r in ok], "b--", lw=0.8, label="c_sa tip")
-    b.set_ylabel("c_sa [1/um^2]", color="b")
-    h1, l1 = a.get_legend_handles_labels()
-    h2, l2 = b.get_legend_handles_labels()
-    a.legend(h1 + h2, l1 + l2, fontsize=8)
+    ind = [k for k in ok[0] if k not in COLUMNS and k != "headline"]
+    for k, ls in zip(ind, ("k-", "k--", "b-", "b--", "r-", "r--", "g-", "g--")):
+        a.plot(x, [r.get(k, np.nan) for r in ok], ls, label=k)
+    if ind:
+        a.legend(fontsize=8)
+    a.set_yscale("symlog", linthresh=1e-6)
     a.set_xlabel(name)
-    a.set_title("indicators (Fig. CurvesFcsa)", fontsize=9)
+    a.set_title("indicators", fontsize=9)
     if logx:
         ax[0].set_xscale("log")
         ax[1].set_xscale("log")

@@ -6,7 +6,7 @@ import numpy as np
 from petsc4py import PETSc
 
 from petsccell import params
-from petsccell.models import MODELS
+from petsccell.models import make
 from petsccell.run import Simulation
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
@@ -16,7 +16,7 @@ MPIEXEC = ["mpiexec", "--allow-run-as-root", "--oversubscribe"]
 
 def model(values=None, readings=None, name="simplified"):
     P = params.build(dict({"model": name, "progress": 0.0}, **(values or {})), readings)
-    return MODELS[name](P, PETSc.COMM_SELF)
+    return make(P, PETSc.COMM_SELF)
 
 
 def random_state(m, rng, vb=0.03):

@@ -8,45 +8,58 @@ from petsc4py import PETSc
 
 from helpers import simulate
 from petsccell.continuation import SteadySolver, steady_model_from
-from petsccell.dae import StencilDAE
-from petsccell.fields import Field
+from petsccell.dae import DAE
+from petsccell.fields import Field, Observable
+from petsccell.layout import Grid1D
+from petsccell.model import Model
 
 
-class Bratu(StencilDAE):
+class Bratu(Model):
     """u_t = u_yy + lambda exp(u) on [0, 1], u(0) = u(1) = 0, on the points y_j = j/N.
     Steady states fold at lambda* = 3.51383... (continuum); the discrete fold of this
     second-order scheme is lambda*(1 + O(h^2))."""
 
-    FIELDS = (Field("u", "1", "Bratu unknown"),)
-    GLOBALS = ()
+    name = "bratu"
+    FIELDS = (Field("u", "1", "Bratu unknown", loc="face"),)
+    OBSERVABLES = (Observable("u_mid", "1", "u at y = 1/2"),)
+    headline = "u_mid"
+
+    def grid(self):
+        return Grid1D(self.P.N)
 
     def residual(self, t, U, Ud):
-        P, j = self.P, self.j
-        h = 1.0 / self.N
+        P, (j,) = self.P, U.index
+        h = 1.0 / P.N
         u, um, up = U.C("u"), U.C("u", -1), U.C("u", 1)
         lap = (um - 2 * u + up) / h**2
         from petsccell import ad
         e = ad.lift((np.exp(ad.value(u)), np.exp(ad.value(u))), u)
         inner = Ud.C("u") - lap - P.lam * e
-        return {"u": ad.where((j == 0) | (j == self.N), u, inner)}, {}
+        return {"u": ad.where((j == 0) | (j == P.N), u, inner)}, {}
 
-    def initial_state(self, X):
-        X.set(0.0)
+    def initial_fields(self):
+        return {"u": np.zeros(self.P.N + 1)}, {}
 
-    def cell_weights(self):
-        return np.full(len(self.j), 1.0 / self.N)
+    def field_scales(self):
+        return {"u": 1.0}
 
+    def weights(self, U):
+        return np.full(U.shape, 1.0 / self.P.N)
+
+    def observables(self, f, g):
+        return {"u_mid": float(f["u"][self.P.N // 2])}
+
+    indicators = observables
+
+
+class BratuDAE(DAE):
     def set_param(self, name, value):
-        self.P = SimpleNamespace(**dict(vars(self.P), **{name: value}))
-
-    def indicators(self, X):
-        f, _ = self.gather(X)
-        return {"u_mid": float(f["u"][self.N // 2])}
+        self.model = Bratu(SimpleNamespace(**dict(vars(self.P), **{name: value})))
 
 
 def test_arclength_passes_the_bratu_fold():
     N = 64
-    m = Bratu(SimpleNamespace(N=N, lam=0.5), PETSc.COMM_SELF, steady=True)
+    m = BratuDAE(Bratu(SimpleNamespace(N=N, lam=0.5)), PETSc.COMM_SELF, steady=True)
     X = m.createGlobalVec()
     m.initial_state(X)
     S = SteadySolver(m, param="lam", tol=1e-10)
@@ -79,7 +92,7 @@ def test_arclength_stall_raises_or_stops_with_the_points_so_far():
     below ds_min: on_stall='raise' raises, 'stop' keeps the points and says why; the same
     for natural continuation (on_fail), also past the Bratu fold where no solution exists."""
     from petsccell.continuation import ContinuationError
-    m = Bratu(SimpleNamespace(N=32, lam=0.5), PETSc.COMM_SELF, steady=True)
+    m = BratuDAE(Bratu(SimpleNamespace(N=32, lam=0.5)), PETSc.COMM_SELF, steady=True)
     X = m.createGlobalVec()
     m.initial_state(X)
     S = SteadySolver(m, param="lam", tol=1e-10)
@@ -107,8 +120,8 @@ def test_direct_solve_equals_converged_transient_simplified():
     sm, Xs = steady_model_from(s.model, s.X)
     S = SteadySolver(sm)
     p = S.solve(Xs)
-    vb_t = s.model._globals(s.X)["v_b"]
-    assert abs(vb_t) > 1e-3 and abs(p.v_b - vb_t) <= 1e-6 * abs(vb_t)
+    vb_t = s.model.globals_of(s.X)["v_b"]
+    assert abs(vb_t) > 1e-3 and abs(p.value - vb_t) <= 1e-6 * abs(vb_t)
     S.classify(p)
     assert p.stable is True and p.eigs[0].real < 0
 
@@ -118,13 +131,13 @@ def test_natural_and_arclength_continuation_agree():
     sm, Xs = steady_model_from(s.model, s.X)
     S = SteadySolver(sm, param="Adh0", log=True)
     p = S.solve(Xs)
-    assert abs(p.v_b) > 1e-3
+    assert abs(p.value) > 1e-3
     arc = S.arclength(p.X, 1.0, ds=0.1, max_points=60, lam_min=1.0, lam_max=3.0)
     assert arc[-1].lam < 1.0 + 1e-9 and len(arc) > 4
     picks = arc[1::max(1, len(arc) // 4)]
     nat = S.natural(p.X, [a.lam for a in picks])
     for a, q in zip(picks, nat):
-        assert q.v_b == pytest.approx(a.v_b, rel=1e-7)      # the same states on the same branch
+        assert q.value == pytest.approx(a.value, rel=1e-7)      # the same states on the same branch
 
 
 def test_full_model_steady_symmetric_state_with_myosin_multiplier():
@@ -135,12 +148,12 @@ def test_full_model_steady_symmetric_state_with_myosin_multiplier():
     M0 = sm.targets["myosin"]
     S = SteadySolver(sm, param="Adh0")
     p = S.solve(Xs)
-    g = sm._globals(p.X)
+    g = sm.globals_of(p.X)
     assert abs(g["q_myosin"]) < 1e-10 and abs(g["v_b"]) < 1e-12      # symmetric rest, q = 0
     assert sm.conserved_totals(p.X)["myosin"] == pytest.approx(M0, rel=1e-12)
     # the same state, continued a little in Adh0, stays symmetric and keeps its myosin
     pts = S.natural(p.X, [3.0, 3.3])
-    assert abs(pts[-1].v_b) < 1e-10
+    assert abs(pts[-1].value) < 1e-10
     assert sm.conserved_totals(pts[-1].X)["myosin"] == pytest.approx(M0, rel=1e-12)
 
 

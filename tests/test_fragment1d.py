@@ -25,8 +25,10 @@ def test_jacobian_matches_finite_differences(vals, rd):
     vb = m.global_index("v_b")
     assert rel_frob(A[vb, :], D[vb, :]) <= 1e-6          # the force-balance row
     assert rel_frob(A[:, vb], D[:, vb]) <= 1e-6          # the v_b column
-    assert np.count_nonzero(D[vb, :]) > m.N              # ... which are really dense
-    tips = np.concatenate([m.gindex(j, np.arange(m.dof)) for j in (0, 1, m.N - 1, m.N)])
+    N = m.P.N
+    assert np.count_nonzero(D[vb, :]) > N                # ... which are really dense
+    perm = m.natural_permutation()                       # natural (point, field) -> PETSc index
+    tips = np.concatenate([perm[j * m.dof + np.arange(m.dof)] for j in (0, 1, N - 1, N)])
     assert rel_frob(A[tips, :], D[tips, :]) <= 1e-6      # tip rows (cells and faces)
 
 
@@ -59,9 +61,7 @@ def test_actin_balance_identity():
     X, Xd = random_state(m, np.random.default_rng(5))
     F = X.duplicate()
     m.eval_residual(0.0, X, Xd, F)
-    f = F.getArray().reshape(-1)[:m.nda].reshape(m.npts, m.dof)[:-1, m.fidx["theta"]]
-    u = X.getArray().reshape(-1)[:m.nda].reshape(m.npts, m.dof)[:-1, m.fidx["theta"]]
-    ud = Xd.getArray().reshape(-1)[:m.nda].reshape(m.npts, m.dof)[:-1, m.fidx["theta"]]
+    f, u, ud = (m.gather(V)[0]["theta"] for V in (F, X, Xd))
     h, ths = m.P.h, m.field_scales()["theta"]
     lhs = np.sum(h * f) * ths
     rhs = np.sum(h * (ud - laws.assembly(u, m.P)[0]))
@@ -103,7 +103,7 @@ def test_mirror_symmetry():
     assert np.max(np.abs(va + vb)) <= 1e-10 * np.max(np.abs(va))
     fa, _ = a.model.gather(a.X)
     fb, _ = b.model.gather(b.X)
-    th_a, th_b = fa["theta"][:-1], fb["theta"][:-1]
+    th_a, th_b = fa["theta"], fb["theta"]
     assert np.max(np.abs(th_a - th_b[::-1])) <= 1e-10 * np.max(th_a)
     assert np.max(np.abs(fa["v"] + fb["v"][::-1])) <= 1e-10 * np.max(np.abs(fa["v"]))
 
@@ -115,7 +115,7 @@ def test_polarized_state_is_steady_and_direct_solve_agrees():
                  {"psi_form": "hill"})
     m, X = s.model, s.X
     assert s.records[-1][0] < 20000.0                         # stopped by the criterion
-    vb_t = m._globals(X)["v_b"]
+    vb_t = m.globals_of(X)["v_b"]
     assert abs(vb_t) > 1e-3                                   # polarized and migrating
     Xd, F = X.duplicate(), X.duplicate()
     Xd.set(0.0)
@@ -127,7 +127,7 @@ def test_polarized_state_is_steady_and_direct_solve_agrees():
     m.eval_residual(0.0, Y, Xd, F)
     assert F.norm(PETSc.NormType.INFINITY) < 1e-9
     assert F0 < 1e-4                                           # scaled rows: rates of 1e-4/min
-    vb_s = m._globals(Y)["v_b"]
+    vb_s = m.globals_of(Y)["v_b"]
     assert abs(vb_s - vb_t) <= 1e-6 * abs(vb_s)
 
 

@@ -23,7 +23,9 @@ def test_jacobian_matches_finite_differences(vals, rd):
     vb = m.global_index("v_b")
     assert rel_frob(A[vb, :], D[vb, :]) <= 1e-6
     assert rel_frob(A[:, vb], D[:, vb]) <= 1e-6
-    tips = np.concatenate([m.gindex(j, np.arange(m.dof)) for j in (0, 1, m.N - 1, m.N)])
+    N = m.P.N
+    perm = m.natural_permutation()                       # natural (point, field) -> PETSc index
+    tips = np.concatenate([perm[j * m.dof + np.arange(m.dof)] for j in (0, 1, N - 1, N)])
     assert rel_frob(A[tips, :], D[tips, :]) <= 1e-6
 
 
@@ -52,9 +54,9 @@ def test_right_half_cell_condition_holds():
     f, g = m.gather(s.X)
     from petsccell import laws
     h, N = P.h, P.N
-    th, mb, p, v = f["theta"][:-1], f["m_b"][:-1], f["p"][:-1], f["v"]
+    th, mb, p, v = f["theta"], f["m_b"], f["p"], f["v"]
     Sig = P.mu * th[-1] * (v[N] - v[N - 1]) / h + P.psi0 * th[-1] * mb[-1] - laws.swelling(th[-1], P)[0] - p[-1]
-    _, tauR = m.tensions(g["v_b"])
+    _, tauR = m.model.tensions(g["v_b"])
     Phi = P.Phi0 * f["c_sa"][N - 1] * th[-1]
     res = -tauR - Sig - 0.5 * h * Phi * (P.kappa * v[N] + g["v_b"])
     assert abs(res) <= 1e-9 * max(abs(Sig), P.tau0)
