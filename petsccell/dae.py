@@ -577,8 +577,9 @@ class DAE:
         return (A, D) if self.rank == 0 else None
 
     def natural_permutation(self):
-        """On every rank: perm[i] = PETSc global index of natural-order entry i (points in
-        natural order, dof fastest; then the globals)."""
+        """On every rank: perm[i] = PETSc global index of entry i of the natural order:
+        points in the C order of the natural arrays (``gather``'s ``a.ravel()``: the last
+        grid dim fastest), the fields of a point fastest, then the globals."""
         L = self.layout
         loc = L.point_gidx(0)
         nat = np.ravel_multi_index(L.index, L.shape) if L.dim > 1 else L.index[0]
