@@ -10,9 +10,11 @@ constitutive laws of ``petsccell.laws`` (whose analytic derivatives enter throug
 exact Jacobian blocks dF_f[j]/dU_g[j+o], which the DAE core assembles into one COO matrix.
 
 Cost: an operation on Duals with the same key set is one numpy expression on the stacked
-array; with different key sets the union and the index maps into it are computed once per
-pair of key sets and cached, so every operation is a handful of numpy calls, whatever the
-number of keys or points.  There is no Python loop over grid points or over keys.
+array; with different key sets the union (the first operand's keys followed by the new
+ones, so that nested and disjoint sets need no scatter) and the index maps into it are
+computed once per pair of (interned) key sets and cached by identity, so every operation
+is one to three numpy calls, whatever the number of keys or points.  There is no Python
+loop over grid points or over keys.
 """
 from __future__ import annotations
 
@@ -20,6 +22,8 @@ import numpy as np
 
 _INTERN: dict = {}
 _UNION: dict = {}
+_SEEDS: dict = {}
+_SEEDKEYS: dict = {}
 
 
 def _korder(k):
@@ -33,26 +37,78 @@ def _intern(keys):
     return _INTERN.setdefault(keys, keys)
 
 
+_SUB, _SUP, _CAT, _MIX = range(4)
+
+
 def _union(ka, kb):
-    """(keys of the union, index of ka's keys in it, index of kb's keys in it), cached."""
-    r = _UNION.get((ka, kb))
+    """How the key sets ka, kb (interned tuples, ka is not kb) combine, cached by identity:
+    (keys of the union, mode, index array).  Modes: _SUB kb within ka (union ka, index of
+    kb's keys in it); _SUP ka within kb (union kb, index of ka's keys); _CAT disjoint
+    (union ka + kb); _MIX otherwise (union ka + new keys of kb, index of kb's keys)."""
+    key = (id(ka), id(kb))
+    r = _UNION.get(key)
     if r is None:
-        ku = _intern(tuple(sorted(set(ka) | set(kb), key=_korder)))
-        pos = {k: i for i, k in enumerate(ku)}
-        ia = np.array([pos[k] for k in ka], dtype=np.intp)
-        ib = np.array([pos[k] for k in kb], dtype=np.intp)
-        r = (ku, ia, ib)
-        _UNION[(ka, kb)] = r
-    return r
+        sa, sb = set(ka), set(kb)
+        if sb <= sa:
+            pos = {k: i for i, k in enumerate(ka)}
+            r = (ka, _SUB, np.array([pos[k] for k in kb], dtype=np.intp))
+        elif sa <= sb:
+            pos = {k: i for i, k in enumerate(kb)}
+            r = (kb, _SUP, np.array([pos[k] for k in ka], dtype=np.intp))
+        elif not (sa & sb):
+            r = (_intern(ka + kb), _CAT, None)
+        else:
+            ku = _intern(ka + tuple(k for k in kb if k not in sa))
+            pos = {k: i for i, k in enumerate(ku)}
+            r = (ku, _MIX, np.array([pos[k] for k in kb], dtype=np.intp))
+        _UNION[key] = (ka, kb) + r          # (keeps ka, kb alive: ids stay valid)
+        r = _UNION[key]
+    return r[2:]
 
 
-def _expand(keys, g, ku, idx):
-    """g (over ``keys``) scattered into the key set ``ku`` (idx: positions of keys in ku)."""
+_EXPAND: dict = {}
+
+
+def _expand(keys, g, ku):
+    """g (over ``keys``) scattered into the key set ``ku`` (a superset)."""
     if keys is ku:
         return g
+    key = (id(keys), id(ku))
+    idx = _EXPAND.get(key)
+    if idx is None:
+        pos = {k: i for i, k in enumerate(ku)}
+        idx = _EXPAND.setdefault(key, (keys, ku, np.array([pos[k] for k in keys], dtype=np.intp)))
     out = np.zeros((len(ku),) + g.shape[1:])
-    out[idx] = g
+    out[idx[2]] = g
     return out
+
+
+def _merge(ka, ga, kb, gb, fresh_a=False, fresh_b=False):
+    """(keys, partials) of ga (over ka) + gb (over kb); ``fresh_*``: the array is a
+    temporary that may be updated in place."""
+    if ga.shape[1:] != gb.shape[1:]:
+        shape = np.broadcast_shapes(ga.shape[1:], gb.shape[1:])
+        ga = np.broadcast_to(ga, ga.shape[:1] + shape)
+        gb = np.broadcast_to(gb, gb.shape[:1] + shape)
+        fresh_a = fresh_b = False
+    if ka is kb:
+        if fresh_a:
+            ga += gb
+            return ka, ga
+        return ka, ga + gb
+    ku, mode, idx = _union(ka, kb)
+    if mode == _SUB:
+        g = ga if fresh_a else ga.copy()
+        g[idx] += gb
+    elif mode == _SUP:
+        g = gb if fresh_b else gb.copy()
+        g[idx] += ga
+    elif mode == _CAT:
+        g = np.concatenate((ga, gb))
+    else:
+        g = np.concatenate((ga, np.zeros((len(ku) - len(ka),) + ga.shape[1:])))
+        g[idx] += gb
+    return ku, g
 
 
 class Dual:
@@ -72,8 +128,19 @@ class Dual:
     # -- construction --------------------------------------------------------------------
     @staticmethod
     def seed(v, key, deriv=1.0):
+        """v with the partial ``deriv`` with respect to ``key`` (the partials array is
+        shared and read-only: operations never update a seed's partials in place)."""
         v = np.asarray(v, dtype=float)
-        return Dual(v, _intern((key,)), np.full((1,) + v.shape, float(deriv)))
+        ck = (v.shape, float(deriv))
+        g = _SEEDS.get(ck)
+        if g is None:
+            g = np.full((1,) + v.shape, float(deriv))
+            g.flags.writeable = False
+            g = _SEEDS.setdefault(ck, g)
+        ks = _SEEDKEYS.get(key)
+        if ks is None:
+            ks = _SEEDKEYS.setdefault(key, _intern((key,)))
+        return Dual(v, ks, g)
 
     @property
     def d(self):
@@ -85,16 +152,9 @@ class Dual:
         return self.k
 
     # -- arithmetic ------------------------------------------------------------------------
-    def _combine(self, o, ga, gb):
-        """Dual with value-free combination ga (over self.k) + gb (over o.k)."""
-        if self.k is o.k:
-            return self.k, ga + gb
-        ku, ia, ib = _union(self.k, o.k)
-        shape = np.broadcast_shapes(ga.shape[1:], gb.shape[1:])
-        g = np.zeros((len(ku),) + shape)
-        g[ia] = ga
-        g[ib] += gb
-        return ku, g
+    def _combine(self, o, ga, gb, fresh=False):
+        """(keys, partials) of ga (over self.k) + gb (over o.k); fresh: both temporaries."""
+        return _merge(self.k, ga, o.k, gb, fresh, fresh)
 
     def __neg__(self):
         return Dual(-self.v, self.k, -self.g)
@@ -111,7 +171,7 @@ class Dual:
 
     def __sub__(self, o):
         if isinstance(o, Dual):
-            k, g = self._combine(o, self.g, -o.g)
+            k, g = _merge(self.k, self.g, o.k, -o.g, False, True)
             return Dual(self.v - o.v, k, g)
         v = self.v - o
         g = self.g if np.shape(v) == self.v.shape else np.broadcast_to(self.g, (len(self.k),) + np.shape(v))
@@ -124,7 +184,7 @@ class Dual:
 
     def __mul__(self, o):
         if isinstance(o, Dual):
-            k, g = self._combine(o, self.g * o.v, o.g * self.v)
+            k, g = self._combine(o, self.g * o.v, o.g * self.v, True)
             return Dual(self.v * o.v, k, g)
         return Dual(self.v * o, self.k, self.g * o)
 
@@ -134,7 +194,7 @@ class Dual:
         if isinstance(o, Dual):
             inv = 1.0 / o.v
             q = self.v * inv
-            k, g = self._combine(o, self.g * inv, o.g * (-q * inv))
+            k, g = self._combine(o, self.g * inv, o.g * (-q * inv), True)
             return Dual(q, k, g)
         inv = 1.0 / o
         return Dual(self.v * inv, self.k, self.g * inv)
@@ -177,11 +237,10 @@ def lift(vd, *args):
     for der, a in zip(ders, args):
         if not isinstance(a, Dual):
             continue
-        term = Dual(val, a.k, a.g * der)
         if out is None:
-            out = term
+            out = Dual(val, a.k, a.g * der)
         else:
-            k, g = out._combine(term, out.g, term.g)
+            k, g = _merge(out.k, out.g, a.k, a.g * der, True, True)
             out = Dual(val, k, g)
     if out is None:
         return val
@@ -192,19 +251,22 @@ def lift(vd, *args):
 
 def where(mask, a, b):
     """Pointwise select: ``a`` where mask, else ``b`` (values and partials)."""
-    if not isinstance(a, Dual) and not isinstance(b, Dual):
+    da, db = isinstance(a, Dual), isinstance(b, Dual)
+    if not (da or db):
         return np.where(mask, a, b)
-    av, bv = value(a), value(b)
-    v = np.where(mask, av, bv)
+    v = np.where(mask, a.v if da else a, b.v if db else b)
     shape = v.shape
-    if isinstance(a, Dual) and isinstance(b, Dual):
+    if da and db:
+        ga, gb = a.g, b.g
+        if ga.shape[1:] != shape:
+            ga = np.broadcast_to(ga, ga.shape[:1] + shape)
+        if gb.shape[1:] != shape:
+            gb = np.broadcast_to(gb, gb.shape[:1] + shape)
         if a.k is b.k:
-            return Dual(v, a.k, np.where(mask, a.g, b.g))
-        ku, ia, ib = _union(a.k, b.k)
-        ga = _expand(a.k, np.broadcast_to(a.g, (len(a.k),) + shape), ku, ia)
-        gb = _expand(b.k, np.broadcast_to(b.g, (len(b.k),) + shape), ku, ib)
-        return Dual(v, ku, np.where(mask, ga, gb))
-    if isinstance(a, Dual):
+            return Dual(v, a.k, np.where(mask, ga, gb))
+        ku = _union(a.k, b.k)[0]
+        return Dual(v, ku, np.where(mask, _expand(a.k, ga, ku), _expand(b.k, gb, ku)))
+    if da:
         return Dual(v, a.k, np.where(mask, a.g, 0.0))
     return Dual(v, b.k, np.where(mask, 0.0, b.g))
 
@@ -271,4 +333,5 @@ def upwind_flux(w, c_left, c_right, eps=0.0):
         s = np.sqrt(wv * wv + eps * eps)
         aw = lift((s - eps, wv / s), w)
         return 0.5 * w * (c_left + c_right) - 0.5 * aw * (c_right - c_left)
-    return pos(w) * c_left + neg(w) * c_right
+    # = pos(w) c_left + neg(w) c_right, values and partials (H(0) = 0), in two operations
+    return w * where(value(w) > 0.0, c_left, c_right)

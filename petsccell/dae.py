@@ -253,6 +253,18 @@ class DAE:
                     m |= L.index[d] >= shp[d]
                 if m.any():
                     self._unused[f.name] = m
+        # the value of an unused slot: the field's scale when the DAE was built (fixed)
+        sc0 = model.field_scales()
+        self._unused_value = {name: float(sc0.get(name, 1.0)) for name in self._unused}
+        if self._unused:           # flat (point, field) positions of the unused slots, and scales
+            sc = self._unused_value
+            um = np.zeros(L.owned_shape + (self.dof,), dtype=bool)
+            us = np.ones(L.owned_shape + (self.dof,))
+            for name, m in self._unused.items():
+                um[..., self.fidx[name]] = m
+                us[..., self.fidx[name]] = float(sc.get(name, 1.0))
+            ui = np.flatnonzero(um.reshape(-1))
+            self._unused_flat = (ui, us.reshape(-1)[ui])
         self._J = None
         self._coo = None
         self.counters = {"residual": 0, "jacobian": 0}
@@ -314,12 +326,11 @@ class DAE:
 
     def scatter(self, fields, globals_, X):
         """Fill X from natural-order arrays (each field in its location's shape; every rank
-        passes the same data); missing globals are 0, unused slots get the field scale."""
+        passes the same data); missing globals are 0, unused slots get their fixed value."""
         L = self.layout
-        sc = self.model.field_scales()
         pts = np.empty(L.shape + (self.dof,))
         for fl in self.fields:
-            full = np.full(L.shape, float(sc.get(fl.name, 1.0)))
+            full = np.full(L.shape, self._unused_value.get(fl.name, 0.0))
             a = np.asarray(fields[fl.name], dtype=float)
             full[tuple(slice(0, n) for n in a.shape)] = a
             pts[..., self.fidx[fl.name]] = full
@@ -377,9 +388,6 @@ class DAE:
                 target = self.targets[c.name]
                 tot = sum(U.C(f) for f in c.fields) * w - np.where(first, target, 0.0)
                 grows["q_" + c.name] = tot / max(abs(target), 1e-300)
-        for name, m in self._unused.items():
-            s = float(sc.get(name, 1.0))
-            rows[name] = ad.where(m, (U.C(name) - s) / s, rows[name])
         return rows, grows
 
     def _check_rows(self, rows, grows):
@@ -411,6 +419,11 @@ class DAE:
         own = np.empty(L.owned_shape + (self.dof,))
         for f in self.fields:
             own[..., self.fidx[f.name]] = rows[f.name]
+        if self._unused:        # identity rows u = scale of the unused slots
+            ui, us = self._unused_flat
+            sw = L.sw
+            inner = U._pad[tuple(slice(sw, sw + n) for n in L.owned_shape)]
+            own.reshape(-1)[ui] = (inner.reshape(-1)[ui] - us) / us
         L.own_to_vec(own, fa)
         if self.globals:
             gsum = np.array([float(np.sum(ad.value(grows[g.name]))) for g in self.globals])
@@ -461,6 +474,22 @@ class DAE:
         own = np.arange(L.nloc, dtype=np.int64) + L.rstart
         I.append(own)
         Jc.append(own)
+        # unused slots: their rows are zeroed and their diagonal set to 1/scale
+        Ic = np.concatenate(I)
+        unused_rows = np.zeros(L.nloc, dtype=bool)
+        diag = np.zeros(L.nloc)
+        if self._unused:
+            m = np.zeros(L.owned_shape + (self.dof,), dtype=bool)
+            d = np.zeros(L.owned_shape + (self.dof,))
+            for name, um in self._unused.items():
+                m[..., self.fidx[name]] = um
+                d[..., self.fidx[name]] = np.where(um, 1.0 / self._unused_value[name], 0.0)
+            L.own_to_vec(m, unused_rows)
+            L.own_to_vec(d, diag)
+        own_rows = (Ic >= L.rstart) & (Ic < L.rstart + L.nloc)
+        zero = np.zeros(len(Ic), dtype=bool)
+        zero[own_rows] = unused_rows[Ic[own_rows] - L.rstart]
+        self._coo_unused = (np.flatnonzero(zero), diag) if self._unused else None
         I = np.concatenate(I).astype(PETSc.IntType)
         Jc = np.concatenate(Jc).astype(PETSc.IntType)
         bad = (I < 0) | (Jc < 0)
@@ -483,18 +512,27 @@ class DAE:
                 g = np.broadcast_to(g, (len(keys),) + L.owned_shape)
             vals.append(np.reshape(g, (len(keys), n)).ravel())
         vals.append(np.zeros(L.nloc))
-        return np.concatenate(vals)
+        vals = np.concatenate(vals)
+        if self._coo_unused is not None:
+            zero, diag = self._coo_unused
+            vals[zero] = 0.0
+            vals[len(vals) - L.nloc:] = diag
+        return vals
 
     def _check_keys(self, rows, grows):
-        """Derivatives must not reach outside the domain."""
+        """Derivatives must not reach outside the domain (rows of unused slots are the
+        core's identity rows: what the model computed there is discarded)."""
         for kind, name, keys in self._coo[2]:
             r = rows[name] if kind == "row" else grows[name]
             if not isinstance(r, ad.Dual):
                 continue
+            skip = self._unused.get(name) if kind == "row" else None
             for i, k in enumerate(r.k):
                 c = self._key_cols(k)
                 g = np.broadcast_to(r.g[i], self.layout.owned_shape)
                 bad = (c < 0) & (g != 0)
+                if skip is not None:
+                    bad &= ~skip
                 if bad.any():
                     where = tuple(ix[bad][:4] for ix in self.layout.index)
                     raise RuntimeError(f"row {name} depends on {k} outside the domain at points {where}")

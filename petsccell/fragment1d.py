@@ -83,9 +83,15 @@ class Fragment1D(Model):
                 "x_faces": (self.x_faces(), "um", "faces in the cell frame")}
 
     def masks(self, U):
+        """Boolean masks of the owned points (cached for the layout's index array)."""
         (j,), N = U.index, self.N
-        return dict(cell=j < N, left=j == 0, right=j == N, inner=(j >= 1) & (j <= N - 1),
-                    last_cell=j == N - 1)
+        c = getattr(self, "_masks", None)
+        if c is not None and c[0] is j:
+            return c[1]
+        m = dict(cell=j < N, left=j == 0, right=j == N, inner=(j >= 1) & (j <= N - 1),
+                 last_cell=j == N - 1)
+        self._masks = (j, m)
+        return m
 
     def weights(self, U):
         """h on the points that carry a cell, 0 on the point N (faces only)."""

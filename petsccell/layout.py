@@ -84,11 +84,12 @@ class StateBase:
         self._cache = {}
 
     def C(self, name, o=0):
-        o = as_offset(o, self.dim)
-        key = (name, o)
-        c = self._cache.get(key)
+        c = self._cache.get((name, o))
         if c is not None:
             return c
+        raw = (name, o)
+        o = as_offset(o, self.dim)
+        key = (name, o)
         ot = offset_tuple(o)
         s = self.sw
         if any(abs(x) > s for x in ot):
@@ -97,7 +98,7 @@ class StateBase:
         v = self._pad[sl + (self.fidx[name],)]
         if self.dual:
             v = ad.Dual.seed(v, key, self.deriv)
-        self._cache[key] = v
+        self._cache[raw] = v
         return v
 
     def G(self, name):

@@ -218,6 +218,10 @@ PARAMS = [
     Param("output", "", "", "HDF5 output file (default runs/<options-file-stem or model>.h5)",
           kind="str", group="output"),
     Param("output_dt", 1.0, "min", "output interval", bounds="pos", group="output"),
+    Param("output_project", False, "", "project records between time steps onto the algebraic constraints "
+          "(one Newton solve per record: exact constraints, at the cost of a Jacobian; default: the "
+          "BDF interpolant of all unknowns, accurate to the integration tolerance)",
+          kind="bool", group="output"),
     Param("progress", 2.0, "s", "wall-clock interval of progress lines (0: off)", group="output"),
     Param("steady_tol", 0.0, "1/min", "stop when max |dU/dt|/scale < tol on 2 consecutive steps (0: off)",
           group="run"),

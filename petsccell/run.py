@@ -247,10 +247,12 @@ class Simulation:
             if abs(self._next_out - t) <= eps:
                 self._write(t, X)
             else:
-                # BDF interpolation of the differential unknowns, then the algebraic ones
+                # the BDF interpolant of all unknowns (accurate to the integration
+                # tolerance); with -cell_output_project the algebraic unknowns are then
                 # projected back onto the constraints at that time
                 ts.interpolate(self._next_out, self._Y)
-                if self.model.solve_algebraic(self._next_out, self._Y, prefix="output_", lag=5) < 0:
+                if P.output_project and self.model.solve_algebraic(self._next_out, self._Y, prefix="output_",
+                                                                   lag=5) < 0:
                     self.failure = f"projection of the output state at t = {self._next_out:g} min failed"
                     return
                 self._write(self._next_out, self._Y)

@@ -38,7 +38,7 @@ def test_bad_input_one_line_nonzero_exit(args, msg, tmp_path):
 
 def test_options_file_run_and_output_contract(tmp_path):
     opts = tmp_path / "short.opts"
-    opts.write_text("-cell_N 32\n-cell_t_final 12\n-cell_output_dt 3\n-cell_psi_form hill\n")
+    opts.write_text("-cell_N 32\n-cell_t_final 12\n-cell_output_dt 3\n-cell_psi_form hill\n-cell_output_project\n")
     out = tmp_path / "short.h5"
     r = run_cli(["-options_file", str(opts), "-cell_output", str(out), "-cell_plot"])
     assert r.returncode == 0, r.stderr

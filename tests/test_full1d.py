@@ -35,7 +35,8 @@ def tip_records(s):
 
 
 def test_pulse_run_conserves_myosin_and_force_balance():
-    s = simulate({"model": "full", "N": 60, "t_final": 6.0, "output_dt": 0.25, "perturb_amp": 0.0,
+    s = simulate({"model": "full", "N": 60, "t_final": 6.0, "output_dt": 0.25, "output_project": True,
+                  "perturb_amp": 0.0,
                   "perturb_sym": 0.1, "pulse_rate": 50.0, "pulse_start": 1.0, "pulse_duration": 0.5})
     d = tip_records(s)
     M = d["diagnostics/myosin_total"]
@@ -83,8 +84,8 @@ def complementarity(d, side):
 def test_tip_stalls_exactly_when_polymerization_is_too_weak():
     """pi0 from the table: p^f + p^c < tension, the unconstrained tip law would give V < 0;
     the complementarity row keeps V = 0 exactly with r V - D >= 0 (no clipping)."""
-    s = simulate({"model": "full", "N": 40, "t_final": 5.0, "output_dt": 1.0, "perturb_amp": 0.0},
-                 {"pi0": "table", "stress_scale": "one"})
+    s = simulate({"model": "full", "N": 40, "t_final": 5.0, "output_dt": 1.0, "perturb_amp": 0.0,
+                  "output_project": True}, {"pi0": "table", "stress_scale": "one"})
     d = tip_records(s)
     for side in ("left", "right"):
         V, G = complementarity(d, side)
@@ -99,7 +100,7 @@ def test_tip_switches_between_active_and_stalled():
     theta kappa_Gamma tau0 ~ 0.9 Pa): the left tip stalls while the right one polymerizes;
     at every record V >= 0, rV - D >= -tol, V (rV - D) ~ 0."""
     s = simulate({"model": "full", "N": 40, "t_final": 10.0, "output_dt": 0.5, "perturb_amp": 0.0,
-                  "stim_poly": -0.995}, {"stress_scale": "one"})
+                  "stim_poly": -0.995, "output_project": True}, {"stress_scale": "one"})
     d = tip_records(s)
     VL, GL = complementarity(d, "left")
     VR, GR = complementarity(d, "right")
