@@ -155,3 +155,22 @@ def test_fieldsplit_and_fd_coloring_match_lu():
     for s in (a, b):
         v = np.array([v for _, v in s.records])
         assert np.max(np.abs(v - vr)) <= 1e-7 * np.max(np.abs(vr))
+
+
+def test_interpolated_records_agree_with_projected_ones():
+    """Records between steps are the BDF interpolant (default) or its projection onto the
+    algebraic rows (-cell_output_project): the same steps, the same differential unknowns,
+    algebraic unknowns that differ only at the integration tolerance; the projection makes
+    the force balance exact."""
+    vals = {"N": 100, "t_final": 1200.0, "output_dt": 7.0, "perturb_amp": 0.1}   # polarizes at ~850 min
+    a = simulate(vals)
+    b = simulate(dict(vals, output_project=True))
+    assert a.stats_["steps"] == b.stats_["steps"]
+    va = np.array([v for _, v in a.records])
+    vb = np.array([v for _, v in b.records])
+    assert np.max(np.abs(va)) > 1e-3                           # it migrates
+    d = np.max(np.abs(va - vb)) / np.max(np.abs(vb))
+    assert 0 < d <= 1e-3                                       # the interpolant is not exact
+    fa, fb = (np.array(s.diag["diagnostics/force_balance_rel"]) for s in (a, b))
+    assert np.max(np.abs(fb)) <= 1e-9 < np.max(np.abs(fa))
+    assert np.max(np.abs(fa)) <= 1e-2
