@@ -25,6 +25,9 @@ figures: setup
 	$(PY) runs/make_figures.py
 
 bench: setup
+	$(PY) -m pip install -q --no-build-isolation -e '.[bench]'
+	$(PY) benchmarks/bench_core.py
+	$(PY) benchmarks/bench_peer.py
 	$(PY) benchmarks/bench_simplified.py
 	$(PY) benchmarks/bench_continuation.py
 

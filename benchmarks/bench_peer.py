@@ -1,0 +1,369 @@
+#!/usr/bin/env python
+"""petsccell against what a modeller would write instead: scipy solve_ivp(BDF) method of lines.
+
+    .venv/bin/python benchmarks/bench_peer.py [--quick]       (needs the `bench` extra: scipy)
+
+The peer is the simplified model (Sec. 4.3, options/simplified.opts: default reading,
+Adh0 = 3, Arp0 = 10, perturb_amp 0.05) with petsccell's discretization, written the way a
+modeller would with numpy and scipy, using the laws of ``petsccell.laws`` and the
+parameters of ``petsccell.params``:
+
+* the same finite volumes: N cells, first-order upwind fluxes of theta, c_a (velocity
+  kappa v~) and c_s, c_sa (velocity -v_b, zero inflow at the tips), centred diffusion of c_f
+  with the Dirichlet value c_f0 at half-cell distance, Stokes rows on the interior faces
+  with mu theta at cells and the face friction Phi0 (c_sa theta) averaged to the face, the
+  force balance by the trapezoidal rule over faces, v~ = 0 at the tips;
+* the DAE reduced to an ODE: for given (theta, c_sa) the Stokes rows and the force balance
+  are linear in (v~, v_b): a tridiagonal system bordered by the v_b column and the force
+  row, solved inside the right-hand side by two banded solves (scipy.linalg.solve_banded)
+  and the scalar Schur complement;
+* the Jacobian: the reduced ODE's exact Jacobian is dense (v_b is an integral over the
+  fragment, and the Stokes solve couples every cell), so a sparse one needs a choice.  The
+  one made here (the cheapest we found that converges well): v_b is carried as one extra
+  unknown z = eps v_b relaxed to the force balance, eps dv_b/dt = v_b(theta, c_sa) - v_b
+  with eps = 1e-7 min (its error, eps dv_b/dt, is ~1e-12 um/min here; the scaling z = eps
+  v_b keeps that row from dominating SuperLU's pivoting); the Jacobian callable returns a
+  sparse matrix: the cell block by coloured forward differences with v_b fixed, truncated
+  to a band of b cells (the Stokes response decays over the friction length
+  l = sqrt(mu/(Phi0 c_sa*)) = 0.075 um; b = max(2, ceil(2 l/h)) = 2, 4, 7 at N = 100, 200,
+  400), the v_b column by one difference, and the dense v_b row dv_b/d(theta, c_sa)
+  exactly by the adjoint of the bordered flow system.  Measured alternatives (N = 100,
+  rtol 1e-4, 2026-12-16, loaded machine): `jac_sparsity` with the block-tridiagonal
+  pattern of the reduced ODE (the differences then mix the v_b response of all perturbed
+  columns into the pattern's entries) needed 8261 Jacobians and 310 s; scipy's dense
+  difference Jacobian 13 s (dense LU of 5N unknowns); this choice 1.1 s.
+* v_b is the final observable: records every 2 min (t_eval) with v_b(theta, c_sa) of each
+  record computed by the flow solve, like petsccell's records (in memory: output=None).
+
+For N = 100, 200, 400 (--quick: 100, 200) the script finds each code's cheapest setting on
+the tolerance ladder 1e-3, 3e-4, 1e-4, ..., 1e-8 (rtol = atol relative to each unknown's typical
+magnitude: scipy atol = rtol * scale vector; petsccell -ts_rtol = -ts_atol = r, which
+petsccell scales by its field scales) at which v_b(1500 min) is within 1e-4 relative of a
+tight-tolerance reference of the same code and N (scipy rtol 1e-9 (quick: 1e-8);
+petsccell -ts_rtol/-ts_atol 1e-9 (quick 1e-8) with -ts_bdf_order 4), by bisection on the
+ladder (the error falls with the tolerance) with the next tighter rung checked as well;
+the two references must agree to 1e-5 (the same discretization).  Times: CPU seconds of
+this single-threaded process for the whole solve including records (best of the runs at
+the chosen setting; wall clock in the CSV).  Target (issue 9 item 8): petsccell >= 2x faster
+than the peer at every N.  Writes benchmarks/bench_peer.csv.
+"""
+from __future__ import annotations
+
+import argparse
+import math
+import os
+import sys
+import time
+
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+import benchlib as bl  # noqa: E402
+
+import numpy as np  # noqa: E402
+
+try:
+    import scipy.sparse as sp
+    from scipy.integrate import solve_ivp
+    from scipy.linalg import solve_banded
+except ImportError:   # one clear line, exit 2
+    print("bench_peer: scipy is missing; install the benchmark extra: "
+          ".venv/bin/python -m pip install -e '.[bench]' (or `make bench`)", file=sys.stderr)
+    raise SystemExit(2)
+
+from petsccell import laws, params  # noqa: E402
+
+NF = 5                # theta, c_f, c_a, c_s, c_sa per cell (interleaved)
+V_SCALE = 0.1         # um/min, typical velocity (petsccell's V_SCALE)
+EPS = 1e-7            # min, relaxation time of v_b
+LADDER = (1e-3, 3e-4, 1e-4, 3e-5, 1e-5, 3e-6, 1e-6, 3e-7, 1e-7, 3e-8, 1e-8)
+ACC = 1e-4            # required relative accuracy of v_b(1500 min)
+T_FINAL, DT_OUT = 1500.0, 2.0
+TARGET = 2.0
+
+
+class Peer:
+    """Method of lines of the simplified model: y = (u (N x 5, interleaved), z = EPS v_b)."""
+
+    def __init__(self, P, band=None):
+        self.P = P
+        N = self.N = P.N
+        self.h = h = P.L / N
+        th = laws.assembly_equilibrium(P)
+        cf, ca, cs, csa = laws.integrin_equilibrium(P.a_max * th, P)
+        self.eq = np.array([th, cf, ca, cs, csa])
+        c = max(P.c_f0, 1e-12)
+        self.scale_u = np.array([th, c, max(ca, c), max(cs, c), max(csa, c)])   # petsccell's field scales
+        ell = math.sqrt(P.mu / (P.Phi0 * max(csa, 1e-300)))                   # friction length
+        self.band = band if band is not None else max(2, math.ceil(2.0 * ell / h))
+        self.w_trap = np.full(N + 1, h)
+        self.w_trap[[0, -1]] = 0.5 * h
+        self.n = NF * N
+        self._groups()
+
+    def y0(self):
+        P = self.P
+        s = np.pi * ((np.arange(self.N) + 0.5) * self.h / P.L - 0.5)
+        u = np.tile(self.eq, (self.N, 1))
+        u[:, 0] *= 1.0 + P.perturb_amp * np.sin(s) + P.perturb_sym * np.cos(s)
+        return np.append(u.ravel(), EPS * self.vb_of(u.ravel()))
+
+    def atol(self, r):
+        return np.append(np.tile(self.scale_u, self.N), EPS * V_SCALE) * r
+
+    # ---- flow: Stokes rows on the interior faces, force balance -------------------------
+    def _stokes(self, th, csa):
+        P, h, N = self.P, self.h, self.N
+        ph = P.Phi0 * csa * th
+        phf = np.empty(N + 1)
+        phf[0], phf[-1] = ph[0], ph[-1]
+        phf[1:-1] = 0.5 * (ph[1:] + ph[:-1])
+        S = laws.stress_simplified(th, P)[0]
+        mu = P.mu * th / h**2
+        ab = np.zeros((3, N - 1))              # T: banded (symmetric) Stokes operator on faces 1..N-1
+        ab[0, 1:] = mu[1:N - 1]
+        ab[1] = -(mu[1:] + mu[:-1]) - P.kappa * phf[1:-1]
+        ab[2, :-1] = mu[1:N - 1]
+        return ab, -(S[1:] - S[:-1]) / h, phf
+
+    def flow(self, th, csa, vb=None):
+        """v~ on the N+1 faces and v_b (from the force balance, or the given v_b)."""
+        ab, r0, phf = self._stokes(th, csa)
+        v = np.zeros(self.N + 1)
+        if vb is None:
+            z = solve_banded((1, 1), ab, np.column_stack([r0, phf[1:-1]]))
+            c = self.h * self.P.kappa * phf[1:-1]
+            vb = -(c @ z[:, 0]) / (np.sum(self.w_trap * phf) + c @ z[:, 1])
+            v[1:-1] = z[:, 0] + vb * z[:, 1]
+        else:
+            v[1:-1] = solve_banded((1, 1), ab, r0 + vb * phf[1:-1])
+        return v, vb
+
+    def vb_of(self, y):
+        u = y[:self.n].reshape(self.N, NF)
+        return self.flow(u[:, 0], u[:, 4])[1]
+
+    def dvb_du(self, u):
+        """Exact gradient of v_b(theta, c_sa) (flattened like u): the adjoint of the bordered
+        system [T, -phf; c^T, s] [v; v_b] = [r0; 0] (T symmetric)."""
+        P, h, N, k = self.P, self.h, self.N, self.P.kappa
+        th, csa = u[:, 0], u[:, 4]
+        ab, _, phf = self._stokes(th, csa)
+        v, vb = self.flow(th, csa)
+        c = h * k * phf[1:-1]
+        y = solve_banded((1, 1), ab, c)
+        lf = 1.0 / (np.sum(self.w_trap * phf) + phf[1:-1] @ y)
+        l1 = -lf * y
+        vcf = k * v + vb
+        mu = P.mu / h**2
+        dS = laws.stress_simplified(th, P)[1]
+        half = 0.5 * P.Phi0 * vcf[1:-1]
+        gth, gcs = np.zeros(N), np.zeros(N)
+        gth[1:] += l1 * (mu * (v[2:] - v[1:-1]) + dS[1:] / h - half * csa[1:])
+        gth[:-1] += l1 * (-mu * (v[1:-1] - v[:-2]) - dS[:-1] / h - half * csa[:-1])
+        gcs[1:] -= l1 * half * th[1:]
+        gcs[:-1] -= l1 * half * th[:-1]
+        j = np.arange(N)
+        dph = lf * (np.where(j == 0, 1.0, 0.5) * self.w_trap[:-1] * vcf[:-1]
+                    + np.where(j == N - 1, 1.0, 0.5) * self.w_trap[1:] * vcf[1:])
+        gth += dph * P.Phi0 * csa
+        gcs += dph * P.Phi0 * th
+        g = np.zeros((N, NF))
+        g[:, 0], g[:, 4] = -gth, -gcs
+        return g.ravel()
+
+    # ---- right-hand side ----------------------------------------------------------------
+    def rates(self, u, v, vb):
+        P, h, N = self.P, self.h, self.N
+        th, cf, ca, cs, csa = u.T
+        k = P.kappa
+        out = np.empty_like(u)
+        vi = v[1:-1]
+        pv, nv = np.maximum(vi, 0.0), np.minimum(vi, 0.0)
+        F = np.zeros(N + 1)                              # zero flux at the tips (v~ = 0)
+        F[1:-1] = pv * th[:-1] + nv * th[1:]
+        out[:, 0] = -(F[1:] - F[:-1]) / h + laws.assembly(th, P)[0]
+        Fc = P.Phi0 * th * (k * 0.5 * (v[1:] + v[:-1]) + vb)
+        if P.readings["bell_force"] == "traction":
+            Fc = Fc * csa
+        (Kf, Ka, Ks, Ksa), _ = laws.integrin_kinetics(cf, ca, cs, csa, P.a_max * th, Fc, P)
+        D, c0 = P.D_f, P.c_f0
+        q = np.empty(N + 1)
+        q[0], q[-1] = D * (cf[0] - c0) / (0.5 * h), D * (c0 - cf[-1]) / (0.5 * h)
+        q[1:-1] = D * (cf[1:] - cf[:-1]) / h
+        out[:, 1] = (q[1:] - q[:-1]) / h + Kf
+        F[1:-1] = k * (pv * ca[:-1] + nv * ca[1:])
+        out[:, 2] = -(F[1:] - F[:-1]) / h + Ka
+        wp, wn = max(-vb, 0.0), min(-vb, 0.0)
+        G = np.empty(N + 1)
+        for col, c, K in ((3, cs, Ks), (4, csa, Ksa)):   # velocity -v_b, zero inflow at the tips
+            G[1:-1] = wp * c[:-1] + wn * c[1:]
+            G[0], G[-1] = wn * c[0], wp * c[-1]
+            out[:, col] = -(G[1:] - G[:-1]) / h + K
+        return out
+
+    def f_u(self, u, vb):
+        v, _ = self.flow(u[:, 0], u[:, 4], vb=vb)
+        return self.rates(u, v, vb)
+
+    def rhs(self, t, y):
+        u = y[:self.n].reshape(self.N, NF)
+        vb = y[-1] / EPS
+        out = np.empty_like(y)
+        out[:-1] = self.f_u(u, vb).ravel()
+        out[-1] = self.vb_of(y) - vb                      # d(EPS v_b)/dt
+        return out
+
+    # ---- sparse Jacobian ----------------------------------------------------------------
+    def _groups(self):
+        """Colour groups of the banded cell block: cells r, r + 2b + 1, ... and one field."""
+        N, b = self.N, self.band
+        w = 2 * b + 1
+        self.groups = []
+        for r in range(w):
+            cells = np.arange(r, N, w)
+            for f in range(NF):
+                i = (cells[None, :] + np.arange(-b, b + 1)[:, None]).ravel()
+                kk = np.broadcast_to(cells, (w, len(cells))).ravel()
+                ok = (i >= 0) & (i < N)
+                rows = (i[ok][:, None] * NF + np.arange(NF)[None, :]).ravel()
+                cols = np.repeat(kk[ok] * NF + f, NF)
+                self.groups.append((cells * NF + f, rows, cols))
+
+    def jac(self, t, y):
+        N, n = self.N, self.n
+        u0 = y[:n]
+        vb = y[-1] / EPS
+        f0 = self.f_u(u0.reshape(N, NF), vb).ravel()
+        d = 1.5e-8 * np.maximum(np.abs(u0), np.tile(self.scale_u, N))
+        R, C, V = [], [], []
+        for pcols, rows, cols in self.groups:             # a loop over colours (<= 5 (2b + 1))
+            up = u0.copy()
+            up[pcols] += d[pcols]
+            df = self.f_u(up.reshape(N, NF), vb).ravel() - f0
+            R.append(rows), C.append(cols), V.append(df[rows] / d[cols])
+        dv = 1.5e-8 * max(abs(vb), V_SCALE)
+        col = (self.f_u(u0.reshape(N, NF), vb + dv).ravel() - f0) / (dv * EPS)
+        R += [np.arange(n), np.full(n, n), [n]]
+        C += [np.full(n, n), np.arange(n), [n]]
+        V += [col, self.dvb_du(u0.reshape(N, NF)), [-1.0 / EPS]]
+        return sp.csc_matrix((np.concatenate(V), (np.concatenate(R), np.concatenate(C))), shape=(n + 1, n + 1))
+
+
+def run_peer(P, r):
+    """solve_ivp(BDF) to 1500 min with records every 2 min; v_b of each record."""
+    t0, c0 = time.perf_counter(), time.process_time()
+    m = Peer(P)
+    sol = solve_ivp(m.rhs, (0.0, T_FINAL), m.y0(), method="BDF", rtol=r, atol=m.atol(r), jac=m.jac,
+                    t_eval=np.arange(0.0, T_FINAL + 1e-9, DT_OUT))
+    if sol.status != 0:
+        raise RuntimeError(f"solve_ivp failed at N = {P.N}, rtol {r:g}: {sol.message}")
+    vbs = [m.vb_of(sol.y[:, i]) for i in range(sol.y.shape[1])]
+    return {"cpu_time": time.process_time() - c0, "wall_time": time.perf_counter() - t0, "final_vb": vbs[-1],
+            "final_t": float(sol.t[-1]), "nfev": sol.nfev, "njev": sol.njev, "nlu": sol.nlu,
+            "z_vb": sol.y[-1, -1] / EPS, "n_records": len(vbs), "band": m.band}
+
+
+def run_cell(N, r, order=None):
+    petsc = {"ts_rtol": f"{r:g}", "ts_atol": f"{r:g}"}
+    if order:
+        petsc["ts_bdf_order"] = str(order)
+    st = bl.run_petsccell("simplified.opts", ["-cell_N", str(N)], output=None, petsc=petsc)
+    if abs(st["final_t"] - T_FINAL) > 1e-9:
+        raise RuntimeError(f"petsccell stopped at t = {st['final_t']:g} min, not {T_FINAL:g}")
+    return st
+
+
+def cheapest(run, ref, log):
+    """Loosest rung of LADDER with |v_b - ref| <= ACC |ref| at it and at the next tighter rung,
+    by bisection on the ladder (assumes the error falls with the tolerance, then checks); None
+    if even the tightest rung misses."""
+    res = {}
+
+    def ok(i):
+        if i not in res:
+            res[i] = run(LADDER[i])
+            res[i]["err"] = abs(res[i]["final_vb"] - ref) / abs(ref)
+            log(f"    rtol {LADDER[i]:g}: v_b {res[i]['final_vb']:+.9e}, error {res[i]['err']:.2e}, "
+                f"CPU {res[i]['cpu_time']:.2f} s")
+        return res[i]["err"] <= ACC
+
+    lo, hi = -1, len(LADDER) - 1         # LADDER[lo] fails (virtually); LADDER[hi] is checked last
+    while hi - lo > 1:
+        mid = (lo + hi) // 2
+        if ok(mid):
+            hi = mid
+        else:
+            lo = mid
+    i = hi                               # the next tighter rung must pass too
+    while i + 1 < len(LADDER) and not (ok(i) and ok(i + 1)):
+        i += 1
+    return (i if ok(i) else None), res
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--quick", action="store_true", help="N = 100, 200; references at 1e-8 (< 2 min)")
+    a = ap.parse_args(argv)
+    Ns, ref_tol, repeat = ((100, 200), 1e-8, 1) if a.quick else ((100, 200, 400), 1e-9, 3)
+    cmd = ".venv/bin/python benchmarks/bench_peer.py" + (" --quick" if a.quick else "")
+    t_start = time.perf_counter()
+    log = lambda s: print(s, flush=True)   # noqa: E731
+    print(bl.header("petsccell vs a scipy solve_ivp(BDF) method of lines (simplified model)", cmd))
+    import scipy
+    print(f"scipy {scipy.__version__}, numpy {np.__version__}.  Case: options/simplified.opts with -cell_N N, "
+          f"v_b at {T_FINAL:g} min, records every {DT_OUT:g} min (in memory for both).  Accuracy: "
+          f"|v_b - v_b,ref| <= {ACC:g} |v_b,ref|.\n")
+    rows, csv_rows = [], []
+    for N in Ns:
+        P = params.from_options_file(bl.opts_path("simplified.opts"), ["-cell_N", str(N)])
+        log(f"  N = {N}: references")
+        ref_s = run_peer(P, ref_tol)
+        ref_c = run_cell(N, ref_tol, order=4)
+        agree = abs(ref_s["final_vb"] - ref_c["final_vb"]) / abs(ref_c["final_vb"])
+        log(f"    scipy rtol {ref_tol:g}: {ref_s['final_vb']:+.10e}; petsccell {ref_tol:g}, BDF4: "
+            f"{ref_c['final_vb']:+.10e}; agree to {agree:.1e}")
+        if agree > 0.1 * ACC:
+            raise SystemExit(f"bench_peer: the references differ by {agree:.1e} relative at N = {N}: "
+                             "the peer does not discretize like petsccell")
+        out = {}
+        for code, run, ref in (("scipy", lambda r: run_peer(P, r), ref_s["final_vb"]),
+                               ("petsccell", lambda r: run_cell(N, r), ref_c["final_vb"])):
+            log(f"  N = {N}: {code} ladder")
+            i, res = cheapest(run, ref, log)
+            if i is None:
+                raise SystemExit(f"bench_peer: {code} misses {ACC:g} even at rtol {LADDER[-1]:g} (N = {N})")
+            best = min([res[i]] + [run(LADDER[i]) for _ in range(repeat - 1)], key=lambda r: r["cpu_time"])
+            best["err"] = res[i]["err"]
+            out[code] = (LADDER[i], best, res)
+            for j, r in sorted(res.items()):
+                csv_rows.append({"N": N, "code": code, "rtol": LADDER[j], "chosen": j == i,
+                                 **{k: v for k, v in r.items() if np.isscalar(v)}})
+        (rs, bs, _), (rc, bc, _) = out["scipy"], out["petsccell"]
+        ratio = bs["cpu_time"] / bc["cpu_time"]
+        rows.append([N, f"{rs:g}", f"{bs['err']:.1e}", f"{bs['cpu_time']:.2f}", f"{rc:g}", f"{bc['err']:.1e}",
+                     f"{bc['cpu_time']:.2f}", f"**{ratio:.2f}** ({bl.verdict(ratio, TARGET, le=False)})",
+                     f"{bs['wall_time'] / bc['wall_time']:.2f}", f"{ref_s['final_vb']:+.8e}", f"{agree:.0e}",
+                     f"{bs['nfev']}/{bs['njev']}/{bs['nlu']} (b = {bs['band']})",
+                     f"{bc['steps']}/{bc['newton_its']}/{bc['residual_evals']}"])
+        csv_rows.append({"N": N, "code": "reference", "rtol": ref_tol, "scipy_ref_vb": ref_s["final_vb"],
+                         "petsccell_ref_vb": ref_c["final_vb"], "agree": agree,
+                         "scipy_ref_cpu": ref_s["cpu_time"], "petsccell_ref_cpu": ref_c["cpu_time"]})
+        log(f"  N = {N}: scipy {bs['cpu_time']:.2f} s (rtol {rs:g}), petsccell {bc['cpu_time']:.2f} s "
+            f"(rtol {rc:g}): petsccell/scipy speed-up {ratio:.2f}  [{time.perf_counter() - t_start:.0f} s]")
+    print()
+    print(bl.md_table(["N", "scipy rtol", "scipy error", "scipy CPU [s]", "petsccell -ts_rtol", "petsccell error",
+                       "petsccell CPU [s]", "speed-up scipy/petsccell (target >= 2)", "same, wall clock",
+                       "v_b(1500 min) reference [um/min]", "references agree", "scipy nfev/njev/nlu",
+                       "petsccell steps/Newton/residuals"], rows))
+    print(f"\nEach code at its cheapest ladder setting reaching {ACC:g} relative against its own tight reference "
+          f"(scipy rtol {ref_tol:g}; petsccell -ts_rtol/-ts_atol {ref_tol:g} -ts_bdf_order 4); CPU seconds of "
+          f"this process for the whole solve with records every {DT_OUT:g} min, best of {repeat}; 'references "
+          f"agree': |v_b,ref(scipy) - v_b,ref(petsccell)|/|v_b,ref|.  v_b at 1500 min is a value at a time "
+          f"(not a steady state).  The scipy time includes the v_b of each record (one flow solve each).\n")
+    csv = os.path.join(bl.HERE, "bench_peer.csv")
+    bl.write_rows(csv, csv_rows)
+    print(f"CSV: {os.path.relpath(csv, bl.ROOT)} (every ladder run).  Total benchmark wall time "
+          f"{time.perf_counter() - t_start:.0f} s; load average at the end {bl.load()}.")
+
+
+if __name__ == "__main__":
+    main()
