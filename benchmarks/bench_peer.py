@@ -348,10 +348,10 @@ def main(argv=None):
                          "petsccell_ref_vb": ref_c["final_vb"], "agree": agree,
                          "scipy_ref_cpu": ref_s["cpu_time"], "petsccell_ref_cpu": ref_c["cpu_time"]})
         log(f"  N = {N}: scipy {bs['cpu_time']:.2f} s (rtol {rs:g}), petsccell {bc['cpu_time']:.2f} s "
-            f"(rtol {rc:g}): petsccell/scipy speed-up {ratio:.2f}  [{time.perf_counter() - t_start:.0f} s]")
+            f"(rtol {rc:g}): petsccell speed-up t_scipy/t_petsccell {ratio:.2f}  [{time.perf_counter() - t_start:.0f} s]")
     print()
     print(bl.md_table(["N", "scipy rtol", "scipy error", "scipy CPU [s]", "petsccell -ts_rtol", "petsccell error",
-                       "petsccell CPU [s]", "speed-up scipy/petsccell (target >= 2)", "same, wall clock",
+                       "petsccell CPU [s]", "petsccell speed-up t_scipy/t_petsccell (target >= 2)", "same, wall clock",
                        "v_b(1500 min) reference [um/min]", "references agree", "scipy nfev/njev/nlu",
                        "petsccell steps/Newton/residuals"], rows))
     print(f"\nEach code at its cheapest ladder setting reaching {ACC:g} relative against its own tight reference "
