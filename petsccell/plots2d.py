@@ -1,0 +1,201 @@
+"""Figures, animation and the ParaView sidecar of a 2-D cell run file (h5py + matplotlib,
+no PETSc).
+
+Run-file contract of the 2-D cell (docs/architecture.md, issue "2-D cell"): ``/t`` (n,)
+min; ``/fields/<name>`` (n, Nr, Nphi) cell values; ``/grid/x``, ``/grid/y`` (n, Nr+1,
+Nphi+1) lab-frame coordinates [um] of the cell corners of every record (corner ring 0 is
+the centroid, column Nphi repeats column 0, so the mesh is closed); ``/centroid`` (n, 2)
+um; ``/globals/V`` (n, 2) um/min; ``/area`` (n,) um^2; ``/diagnostics/<name>`` (n,).
+
+- ``snapshots(path, png, times, fields)``: pseudocolour panels (rows: fields, columns:
+  times) in a fixed window centred on each record's centroid (the paper's Fig.
+  cellFragment: theta and c_sa at 1, 5, 10 min in a 22 um window);
+- ``animation(path, gif, fields)``: the whole run as a GIF (Pillow);
+- ``trajectory(path, png)``: centroid path, speed, area drift and the scalar diagnostics;
+- ``write_xdmf(path, xmf)``: an XDMF 3 file that references the run file's datasets
+  (no copy), so ParaView opens the run on the mapped grid with one time step per record.
+"""
+from __future__ import annotations
+
+import os
+
+import numpy as np
+
+LABELS = {"theta": r"$\theta$ (F-actin volume fraction)", "c_sa": r"$c_{sa}$ [1/$\mu$m$^2$]",
+          "c_a": r"$c_a$ [1/$\mu$m$^2$]", "c_s": r"$c_s$ [1/$\mu$m$^2$]", "c_f": r"$c_f$ [1/$\mu$m$^2$]",
+          "p": "p [Pa]"}
+
+
+def _open(path):
+    import h5py
+    f = h5py.File(path, "r")
+    for k in ("t", "grid/x", "grid/y"):
+        if k not in f:
+            f.close()
+            raise KeyError(f"'{path}' is not a 2-D petsccell run file (no /{k})")
+    if len(f["t"]) == 0:
+        f.close()
+        raise KeyError(f"'{path}' holds no records")
+    return f
+
+
+def record_index(t, when):
+    """Index of the record nearest to time ``when`` (min)."""
+    return int(np.argmin(np.abs(np.asarray(t) - when)))
+
+
+def _frame(ax, f, i, name, window, vmin, vmax, cmap="viridis"):
+    x, y = f["grid/x"][i], f["grid/y"][i]
+    c = f["centroid"][i] if "centroid" in f else (x[0, 0], y[0, 0])
+    q = ax.pcolormesh(x, y, f["fields/" + name][i], shading="flat", cmap=cmap, vmin=vmin, vmax=vmax)
+    ax.plot(x[-1], y[-1], "k-", lw=0.6)
+    ax.set_xlim(c[0] - window / 2, c[0] + window / 2)
+    ax.set_ylim(c[1] - window / 2, c[1] + window / 2)
+    ax.set_aspect("equal")
+    ax.set_xticks([])
+    ax.set_yticks([])
+    return q
+
+
+def _limits(f, name, idx):
+    a = np.concatenate([np.ravel(f["fields/" + name][i]) for i in idx])
+    return float(np.min(a)), float(np.max(a))
+
+
+def snapshots(path, png, times=(1.0, 5.0, 10.0), fields=("theta", "c_sa"), window=22.0):
+    """Pseudocolour panels of ``fields`` (rows) at ``times`` (columns, nearest records) in a
+    ``window`` um square centred on the centroid; one colour scale per field."""
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    with _open(path) as f:
+        t = f["t"][:]
+        idx = [record_index(t, w) for w in times]
+        fig, axes = plt.subplots(len(fields), len(idx), figsize=(3.2 * len(idx) + 0.8, 3.0 * len(fields)),
+                                 squeeze=False)
+        for r, name in enumerate(fields):
+            lo, hi = _limits(f, name, idx)
+            for c, i in enumerate(idx):
+                q = _frame(axes[r, c], f, i, name, window, lo, hi)
+                axes[r, c].set_title(f"({chr(97 + r * len(idx) + c)}) {name}, t = {t[i]:.3g} min", fontsize=9)
+            fig.colorbar(q, ax=axes[r, :].tolist(), shrink=0.85, label=LABELS.get(name, name))
+        fig.suptitle(f"{os.path.basename(path)}: width of each panel {window:g} um", fontsize=9)
+        fig.savefig(png, dpi=120)
+        plt.close(fig)
+    return png
+
+
+def animation(path, gif, fields=("theta", "c_sa"), window=22.0, fps=8, max_frames=300):
+    """The run as a GIF: one frame per record (at most ``max_frames``, evenly picked)."""
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    from matplotlib.animation import FuncAnimation, PillowWriter
+    with _open(path) as f:
+        t = f["t"][:]
+        idx = np.unique(np.linspace(0, len(t) - 1, min(len(t), max_frames)).round().astype(int))
+        lims = {n: _limits(f, n, idx) for n in fields}
+        fig, axes = plt.subplots(1, len(fields), figsize=(3.6 * len(fields), 3.6), squeeze=False)
+        axes = axes[0]
+
+        def draw(k):
+            i = idx[k]
+            for ax, name in zip(axes, fields):
+                ax.clear()
+                _frame(ax, f, i, name, window, *lims[name])
+                ax.set_title(f"{name}, t = {t[i]:.3g} min", fontsize=9)
+            return []
+
+        anim = FuncAnimation(fig, draw, frames=len(idx), blit=False)
+        anim.save(gif, writer=PillowWriter(fps=fps))
+        plt.close(fig)
+    return gif
+
+
+def trajectory(path, png):
+    """Centroid path, speed |V|, relative area change and the scalar diagnostics vs time."""
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    with _open(path) as f:
+        t = f["t"][:]
+        c = f["centroid"][:] if "centroid" in f else np.zeros((len(t), 2))
+        V = f["globals/V"][:] if "globals/V" in f else np.zeros((len(t), 2))
+        area = f["area"][:] if "area" in f else np.full(len(t), np.nan)
+        diag = {k: f["diagnostics"][k][:] for k in (f["diagnostics"] if "diagnostics" in f else [])
+                if f["diagnostics"][k].ndim == 1}
+    fig, ax = plt.subplots(2, 2, figsize=(10, 7))
+    a = ax[0, 0]
+    a.plot(c[:, 0], c[:, 1], "k-")
+    a.plot(c[:1, 0], c[:1, 1], "go", label="start")
+    a.plot(c[-1:, 0], c[-1:, 1], "rs", label="end")
+    a.set_aspect("equal", adjustable="datalim")
+    a.set_xlabel("x [um]")
+    a.set_ylabel("y [um]")
+    a.set_title("centroid path", fontsize=9)
+    a.legend(fontsize=8)
+    a = ax[0, 1]
+    a.plot(t, np.hypot(V[:, 0], V[:, 1]), "k-")
+    a.set_xlabel("t [min]")
+    a.set_ylabel("speed |V| [um/min]")
+    a = ax[1, 0]
+    a.plot(t, area / area[0] - 1.0, "k-")
+    a.set_xlabel("t [min]")
+    a.set_ylabel("area/area(0) - 1")
+    a = ax[1, 1]
+    for k, v in diag.items():
+        if np.all(np.isfinite(v)) and np.max(np.abs(v)) > 0:
+            a.semilogy(t, np.abs(v) + 1e-300, label=k)
+    a.set_xlabel("t [min]")
+    a.set_title("|diagnostics|", fontsize=9)
+    if diag:
+        a.legend(fontsize=7)
+    fig.tight_layout()
+    fig.savefig(png, dpi=110)
+    plt.close(fig)
+    return png
+
+
+def write_xdmf(path, xmf=None):
+    """An XDMF 3 sidecar of a 2-D run file: a temporal collection of curvilinear grids
+    (2DSMesh, the cell corners of each record) with every field as a cell attribute, each
+    a hyperslab of the run file's datasets.  Returns the XDMF path."""
+    xmf = xmf or os.path.splitext(path)[0] + ".xmf"
+    rel = os.path.relpath(os.path.abspath(path), os.path.dirname(os.path.abspath(xmf)))
+    with _open(path) as f:
+        t = f["t"][:]
+        n, nr1, np1 = f["grid/x"].shape
+        fields = sorted(k for k in f["fields"] if f["fields"][k].ndim == 3)
+        units = {k: f["fields"][k].attrs.get("unit", "") for k in fields}
+    def slab(ds, i, dims):
+        full = " ".join(str(d) for d in (n,) + dims)
+        cnt = " ".join(str(d) for d in (1,) + dims)
+        start = " ".join(["%d" % i] + ["0"] * len(dims))
+        stride = " ".join(["1"] * (len(dims) + 1))
+        return (f'<DataItem ItemType="HyperSlab" Dimensions="{" ".join(map(str, dims))}" Type="HyperSlab">'
+                f'<DataItem Dimensions="3 {len(dims) + 1}" Format="XML">{start} {stride} {cnt}</DataItem>'
+                f'<DataItem Dimensions="{full}" NumberType="Float" Precision="8" Format="HDF">{rel}:/{ds}</DataItem>'
+                f'</DataItem>')
+    out = ['<?xml version="1.0" ?>', '<Xdmf Version="3.0">', "<Domain>",
+           '<Grid Name="cell" GridType="Collection" CollectionType="Temporal">']
+    for i, ti in enumerate(t):
+        out.append(f'<Grid Name="t{i}" GridType="Uniform"><Time Value="{ti:.10g}"/>')
+        out.append(f'<Topology TopologyType="2DSMesh" Dimensions="{nr1} {np1}"/>')
+        out.append(f'<Geometry GeometryType="X_Y">{slab("grid/x", i, (nr1, np1))}{slab("grid/y", i, (nr1, np1))}'
+                   "</Geometry>")
+        for k in fields:
+            out.append(f'<Attribute Name="{k}{" [" + units[k] + "]" if units[k] else ""}" AttributeType="Scalar" '
+                       f'Center="Cell">{slab("fields/" + k, i, (nr1 - 1, np1 - 1))}</Attribute>')
+        out.append("</Grid>")
+    out += ["</Grid>", "</Domain>", "</Xdmf>"]
+    with open(xmf, "w") as fh:
+        fh.write("\n".join(out) + "\n")
+    return xmf
+
+
+def corner_coordinates(rho_faces, phi_faces, R_faces, centroid):
+    """Lab-frame corners x, y of shape (Nr+1, Nphi+1) of the polar map cells: rho at the
+    radial faces, R interpolated at the angular faces (Nphi+1 values, the last repeating
+    the first), the centroid added."""
+    r = np.outer(rho_faces, R_faces)
+    return centroid[0] + r * np.cos(phi_faces)[None, :], centroid[1] + r * np.sin(phi_faces)[None, :]
