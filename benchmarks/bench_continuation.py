@@ -17,24 +17,19 @@ from __future__ import annotations
 import argparse
 import csv
 import os
-import platform
-import subprocess
 import tempfile
-import time
 
 import numpy as np
 
-ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
-CELL = os.path.join(ROOT, ".venv", "bin", "petsccell")
-MPI = ["mpiexec", "--allow-run-as-root", "-n", "2"]
+from petsccell import study
 
 
-def timed(cmd):
-    t0 = time.time()
-    r = subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True)
-    if r.returncode:
-        raise SystemExit(f"failed: {' '.join(cmd)}\n{r.stderr}")
-    return time.time() - t0, r.stdout
+def timed(args, ranks=1):
+    """Wall time and stdout of `petsccell args` on ``ranks`` ranks (exit 1 if it fails)."""
+    r = study.cli(args, ranks=ranks)
+    if r.rc:
+        raise SystemExit(f"failed: {r.command}\n{r.stderr}")
+    return r.wall, r.stdout
 
 
 def main():
@@ -51,7 +46,7 @@ def main():
         pts = []
         for end in ("0.01", "20"):
             stem = os.path.join(tmp, f"c{len(rows)}_{end}")
-            w, out = timed([CELL, "continue", *base, "-cell_cont_param", "Adh0", "-cell_cont_to", end, "-cell_cont_log",
+            w, out = timed(["continue", *base, "-cell_cont_param", "Adh0", "-cell_cont_to", end, "-cell_cont_log",
                             "-cell_cont_ds", "0.15", "-cell_cont_ds_max", "0.3", "-cell_cont_out", stem, *extra])
             wall += w
             with open(stem + ".csv") as fh:
@@ -60,13 +55,12 @@ def main():
         curves[label] = sorted(pts)
     vals = ",".join(f"{v:.6g}" for v in np.logspace(-2, np.log10(20), a.points))
     out = os.path.join(tmp, "sweep")
-    w, _ = timed([*MPI, CELL, "sweep", *base, "-cell_sweep", "Adh0", "-cell_sweep_values", vals, "-cell_sweep_out", out])
+    w, _ = timed(["sweep", *base, "-cell_sweep", "Adh0", "-cell_sweep_values", vals, "-cell_sweep_out", out], ranks=2)
     rows.append(("sweep: transients to steady + direct solve, 2 ranks", a.points, w))
     with open(os.path.join(out, "sweep.csv")) as fh:
         sw = [(float(r["Adh0"]), float(r["v_b_direct"] or "nan"), float(r["v_b"])) for r in csv.DictReader(fh)]
-    print(f"# continuation vs transient sweep — {time.strftime('%Y-%m-%d')} on {platform.node()} "
-          f"({os.cpu_count()} cores); command: .venv/bin/python benchmarks/bench_continuation.py --N {a.N} "
-          f"--points {a.points}\n")
+    print(study.title("continuation vs transient sweep",
+                      f".venv/bin/python benchmarks/bench_continuation.py --N {a.N} --points {a.points}") + "\n")
     print("| method | points | wall [s] | s / point |\n|---|---|---|---|")
     for lab, n, wall in rows:
         print(f"| {lab} | {n} | {wall:.1f} | {wall / n:.2f} |")

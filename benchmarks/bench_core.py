@@ -39,15 +39,19 @@ from __future__ import annotations
 
 import argparse
 import os
-import sys
 import tempfile
 import time
 
-sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
-import benchlib as bl  # noqa: E402
-from benchlib import PETSc  # noqa: E402
+# one thread per process for BLAS (2 cores shared by several people: CPU times are single-core costs)
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+os.environ.setdefault("OMP_NUM_THREADS", "1")
 
 import numpy as np  # noqa: E402
+
+from petsccell import study  # noqa: E402
+
+PETSc = study.init()
+HERE = os.path.dirname(os.path.abspath(__file__))
 
 NS = (100, 200, 400, 800, 1600)
 TARGET_RATIO, TARGET_RES, TARGET_OUT, TARGET_RUN, TARGET_POL = 3.0, 2.0, 0.10, 1.0, 4.0
@@ -264,10 +268,10 @@ def check_floor_jacobian(N=12):
 def petsccell_runs(N, T, tmp, repeat):
     extra = ["-cell_N", str(N), "-cell_t_final", f"{T:g}"]
     out = {}
-    out["A"] = bl.best_of(repeat, lambda: bl.run_petsccell("simplified.opts", extra,
+    out["A"] = study.best_of(repeat, lambda: study.measure("simplified.opts", extra,
                                                            output=os.path.join(tmp, f"core_N{N}.h5")))
-    out["B"] = bl.best_of(repeat, lambda: bl.run_petsccell("simplified.opts", extra))
-    out["C"] = bl.best_of(repeat, lambda: bl.run_petsccell("simplified.opts", extra + ["-cell_output_dt", f"{T:g}"]))
+    out["B"] = study.best_of(repeat, lambda: study.measure("simplified.opts", extra))
+    out["C"] = study.best_of(repeat, lambda: study.measure("simplified.opts", extra + ["-cell_output_dt", f"{T:g}"]))
     return out
 
 
@@ -278,7 +282,7 @@ def main(argv=None):
     T, repeat, Ns = (50.0, 1, (100, 400, 1600)) if a.quick else (300.0, 3, NS)
     cmd = ".venv/bin/python benchmarks/bench_core.py" + (" --quick" if a.quick else "")
     t_start = time.perf_counter()
-    print(bl.header("petsccell core vs a bare petsc4py TS floor", cmd))
+    print(study.header("petsccell core vs a bare petsc4py TS floor", cmd))
     err = check_floor_jacobian()
     print(f"Floor Jacobian check (COO vs forward differences, N = 12, random state): max relative "
           f"difference {err:.1e}.")
@@ -289,7 +293,7 @@ def main(argv=None):
     csv_rows, rows = [], []
     tmp = tempfile.mkdtemp(prefix="bench_core_")
     for N in Ns:
-        fl = bl.best_of(repeat, lambda: Floor(N).run(T))
+        fl = study.best_of(repeat, lambda: Floor(N).run(T))
         pc = petsccell_runs(N, T, tmp, repeat)
         A, B, C = pc["A"], pc["B"], pc["C"]
         same = A["steps"] == B["steps"] == C["steps"] and A["newton_its"] == B["newton_its"] == C["newton_its"]
@@ -301,12 +305,12 @@ def main(argv=None):
         res_a = A["residual_evals"] / A["newton_its"]
         rows.append([N, f"{1e3 * per(fl):.3f}", f"{fl['residual_evals'] / fl['newton_its']:.2f}",
                      f"{1e3 * per(C):.3f}", f"{1e3 * per(A):.3f}",
-                     f"**{ratio:.1f}** ({bl.verdict(ratio, TARGET_RATIO)})", f"{ratio_wall:.1f}",
-                     f"**{res_a:.2f}** ({bl.verdict(res_a, TARGET_RES)})",
+                     f"**{ratio:.1f}** ({study.verdict(ratio, TARGET_RATIO)})", f"{ratio_wall:.1f}",
+                     f"**{res_a:.2f}** ({study.verdict(res_a, TARGET_RES)})",
                      f"{C['residual_evals'] / C['newton_its']:.2f}",
                      f"{A['jacobian_evals'] / A['newton_its']:.2f} / {C['jacobian_evals'] / C['newton_its']:.2f}",
                      f"**{100 * share:.0f} %** = {100 * proj:.0f} + {100 * (share - proj):.0f} "
-                     f"({bl.verdict(share, TARGET_OUT)})", f"{100 * share_wall:.0f} %",
+                     f"({study.verdict(share, TARGET_OUT)})", f"{100 * share_wall:.0f} %",
                      f"{C['steps']}/{C['newton_its']}" + ("" if same else " (A, B, C differ!)")])
         csv_rows.append({"N": N, "T_min": T, **{f"floor_{k}": v for k, v in fl.items()},
                          **{f"{k}_{s}": r[s] for k, r in pc.items() for s in
@@ -321,7 +325,7 @@ def main(argv=None):
               flush=True)
     print()
     print("## 1. Per Newton iteration: petsccell (simplified model) against the floor\n")
-    print(bl.md_table(
+    print(study.md_table(
         ["N", "floor ms/Newton it", "floor residuals/it", "petsccell ms/it (C: solver only)",
          "petsccell ms/it (A: HDF5 records)", "ratio C/floor (target <= 3)", "same ratio, wall clock",
          "residuals/it A (target <= 2)", "residuals/it C", "Jacobians/it A / C",
@@ -345,9 +349,9 @@ def main(argv=None):
                                 ("options/polarized.opts (full model, N = 400, 1500 min)", "polarized.opts",
                                  TARGET_POL)):
         out = os.path.join(tmp, opts.replace(".opts", ".h5"))
-        st = bl.best_of(1 if a.quick else 2, lambda: bl.run_petsccell(opts, output=out))
+        st = study.best_of(1 if a.quick else 2, lambda: study.measure(opts, output=out))
         hl.append([label, f"{st['wall_time']:.2f}", f"{st['cpu_time']:.2f}", f"<= {target:g}",
-                   bl.verdict(st["cpu_time"], target),
+                   study.verdict(st["cpu_time"], target),
                    st["steps"], st["newton_its"], st["residual_evals"], st["jacobian_evals"],
                    f"{st['final_t']:g}", f"{st['final_vb']:+.9e}"])
         csv_rows.append({"headline": opts, **{k: st[k] for k in ("wall_time", "steps", "newton_its",
@@ -357,15 +361,15 @@ def main(argv=None):
         print(f"  {opts}: {st['wall_time']:.2f} s wall, {st['cpu_time']:.2f} s CPU  "
               f"[{time.perf_counter() - t_start:.0f} s]", flush=True)
     print()
-    print(bl.md_table(["run", "solver time, wall [s]", "CPU [s]", "target [s]", "met (CPU)", "steps", "Newton its", "residuals",
+    print(study.md_table(["run", "solver time, wall [s]", "CPU [s]", "target [s]", "met (CPU)", "steps", "Newton its", "residuals",
                        "Jacobians", "final t [min]", "v_b at final t [um/min]"], hl))
     print("\nSolver time: Simulation's stats 'wall_time' (the time loop with its records, as the CLI summary "
           "prints it; set-up, imports and the -cell_plot figure excluded) and the CPU time of `Simulation.run()`.  polarized.opts stops at its steady "
           "criterion (-cell_steady_tol 1e-7) if reached before 1500 min: the final t says which.\n")
-    csv = os.path.join(bl.HERE, "bench_core.csv")
-    bl.write_rows(csv, csv_rows)
-    print(f"CSV: {os.path.relpath(csv, bl.ROOT)}.  Total benchmark wall time {time.perf_counter() - t_start:.0f} s; "
-          f"load average at the end {bl.load()}.")
+    csv = os.path.join(HERE, "bench_core.csv")
+    study.write_rows(csv, csv_rows)
+    print(f"CSV: {os.path.relpath(csv, study.ROOT)}.  Total benchmark wall time {time.perf_counter() - t_start:.0f} s; "
+          f"load average at the end {study.load()}.")
 
 
 if __name__ == "__main__":

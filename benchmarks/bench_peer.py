@@ -55,8 +55,14 @@ import os
 import sys
 import time
 
-sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
-import benchlib as bl  # noqa: E402
+# one thread per process for BLAS (2 cores shared by several people: CPU times are single-core costs)
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+os.environ.setdefault("OMP_NUM_THREADS", "1")
+
+from petsccell import study  # noqa: E402
+
+study.init()
+HERE = os.path.dirname(os.path.abspath(__file__))
 
 import numpy as np  # noqa: E402
 
@@ -266,7 +272,7 @@ def run_cell(N, r, order=None):
     petsc = {"ts_rtol": f"{r:g}", "ts_atol": f"{r:g}"}
     if order:
         petsc["ts_bdf_order"] = str(order)
-    st = bl.run_petsccell("simplified.opts", ["-cell_N", str(N)], output=None, petsc=petsc)
+    st = study.measure("simplified.opts", ["-cell_N", str(N)], output=None, petsc=petsc)
     if abs(st["final_t"] - T_FINAL) > 1e-9:
         raise RuntimeError(f"petsccell stopped at t = {st['final_t']:g} min, not {T_FINAL:g}")
     return st
@@ -307,14 +313,14 @@ def main(argv=None):
     cmd = ".venv/bin/python benchmarks/bench_peer.py" + (" --quick" if a.quick else "")
     t_start = time.perf_counter()
     log = lambda s: print(s, flush=True)   # noqa: E731
-    print(bl.header("petsccell vs a scipy solve_ivp(BDF) method of lines (simplified model)", cmd))
+    print(study.header("petsccell vs a scipy solve_ivp(BDF) method of lines (simplified model)", cmd))
     import scipy
     print(f"scipy {scipy.__version__}, numpy {np.__version__}.  Case: options/simplified.opts with -cell_N N, "
           f"v_b at {T_FINAL:g} min, records every {DT_OUT:g} min (in memory for both).  Accuracy: "
           f"|v_b - v_b,ref| <= {ACC:g} |v_b,ref|.\n")
     rows, csv_rows = [], []
     for N in Ns:
-        P = params.from_options_file(bl.opts_path("simplified.opts"), ["-cell_N", str(N)])
+        P = params.from_options_file(os.path.join(study.ROOT, "options", "simplified.opts"), ["-cell_N", str(N)])
         log(f"  N = {N}: references")
         ref_s = run_peer(P, ref_tol)
         ref_c = run_cell(N, ref_tol, order=4)
@@ -340,7 +346,7 @@ def main(argv=None):
         (rs, bs, _), (rc, bc, _) = out["scipy"], out["petsccell"]
         ratio = bs["cpu_time"] / bc["cpu_time"]
         rows.append([N, f"{rs:g}", f"{bs['err']:.1e}", f"{bs['cpu_time']:.2f}", f"{rc:g}", f"{bc['err']:.1e}",
-                     f"{bc['cpu_time']:.2f}", f"**{ratio:.2f}** ({bl.verdict(ratio, TARGET, le=False)})",
+                     f"{bc['cpu_time']:.2f}", f"**{ratio:.2f}** ({study.verdict(ratio, TARGET, le=False)})",
                      f"{bs['wall_time'] / bc['wall_time']:.2f}", f"{ref_s['final_vb']:+.8e}", f"{agree:.0e}",
                      f"{bs['nfev']}/{bs['njev']}/{bs['nlu']} (b = {bs['band']})",
                      f"{bc['steps']}/{bc['newton_its']}/{bc['residual_evals']}"])
@@ -350,7 +356,7 @@ def main(argv=None):
         log(f"  N = {N}: scipy {bs['cpu_time']:.2f} s (rtol {rs:g}), petsccell {bc['cpu_time']:.2f} s "
             f"(rtol {rc:g}): petsccell speed-up t_scipy/t_petsccell {ratio:.2f}  [{time.perf_counter() - t_start:.0f} s]")
     print()
-    print(bl.md_table(["N", "scipy rtol", "scipy error", "scipy CPU [s]", "petsccell -ts_rtol", "petsccell error",
+    print(study.md_table(["N", "scipy rtol", "scipy error", "scipy CPU [s]", "petsccell -ts_rtol", "petsccell error",
                        "petsccell CPU [s]", "petsccell speed-up t_scipy/t_petsccell (target >= 2)", "same, wall clock",
                        "v_b(1500 min) reference [um/min]", "references agree", "scipy nfev/njev/nlu",
                        "petsccell steps/Newton/residuals"], rows))
@@ -359,10 +365,10 @@ def main(argv=None):
           f"this process for the whole solve with records every {DT_OUT:g} min, best of {repeat}; 'references "
           f"agree': |v_b,ref(scipy) - v_b,ref(petsccell)|/|v_b,ref|.  v_b at 1500 min is a value at a time "
           f"(not a steady state).  The scipy time includes the v_b of each record (one flow solve each).\n")
-    csv = os.path.join(bl.HERE, "bench_peer.csv")
-    bl.write_rows(csv, csv_rows)
-    print(f"CSV: {os.path.relpath(csv, bl.ROOT)} (every ladder run).  Total benchmark wall time "
-          f"{time.perf_counter() - t_start:.0f} s; load average at the end {bl.load()}.")
+    csv = os.path.join(HERE, "bench_peer.csv")
+    study.write_rows(csv, csv_rows)
+    print(f"CSV: {os.path.relpath(csv, study.ROOT)} (every ladder run).  Total benchmark wall time "
+          f"{time.perf_counter() - t_start:.0f} s; load average at the end {study.load()}.")
 
 
 if __name__ == "__main__":

@@ -6,7 +6,7 @@
 prints markdown tables:
   1. N = 100, 200, 400 on 1 rank (Python API, COMM_SELF, in this process) and via the CLI on
      1 rank and on 2 ranks (`mpiexec --allow-run-as-root -n 2 .venv/bin/petsccell ...`, timed
-     with subprocess; the counts are parsed from the CLI's "done:" summary lines);
+     with study.cli; the counts are parsed from the CLI's "done:" summary lines);
   2. -log_view of `.venv/bin/petsccell -options_file options/simplified.opts -cell_output
      /tmp/x.h5 -log_view` (N = 200) on 1 and 2 ranks: the TSStep, SNESSolve, KSPSolve,
      MatLUFactorNum lines;
@@ -16,35 +16,21 @@ Runs are serial (one at a time) so that timings are not disturbed by each other;
 """
 from __future__ import annotations
 
-import datetime
-import os
 import re
-import subprocess
-import sys
 import time
 
-HERE = os.path.dirname(os.path.abspath(__file__))
-ROOT = os.path.dirname(HERE)
-sys.path.insert(0, ROOT)
-from petsccell.provenance import code_state, machine  # noqa: E402
-PETSCCELL = os.path.join(ROOT, ".venv", "bin", "petsccell")
-MPIEXEC = ["mpiexec", "--allow-run-as-root"]
+from petsccell import params, study
+
 BASE = {"Adh0": 3.0, "Arp0": 10.0, "t_final": 1500.0, "output_dt": 2.0, "progress": 0.0}
 NS = (100, 200, 400)
 FD_T_FINAL = 1500.0
 CMD = ".venv/bin/python benchmarks/bench_simplified.py"
 
-DONE = re.compile(r"done: t = (?P<t>\S+) min, final v_b = (?P<vb>\S+) um/min")
+DONE = re.compile(r"done: t = (?P<t>\S+) min, final v_b = (?P<vb>\S+)")
 COUNTS = re.compile(r"steps (?P<steps>\d+) \(rejected (?P<rej>\d+), SNES failures (?P<sf>\d+)\), "
                     r"Newton its (?P<nit>\d+), linear its (?P<lit>\d+), residuals (?P<res>\d+), "
                     r"Jacobians (?P<jac>\d+)")
 WALL = re.compile(r"wall time (?P<wall>\S+) s;")
-
-
-def clean_env():
-    """Environment without MPI singleton variables of this process (a child mpiexec must
-    not inherit them)."""
-    return {k: v for k, v in os.environ.items() if not k.startswith(("OMPI_", "PMIX_", "PMI_"))}
 
 
 def cli_args(N, extra=()):
@@ -56,50 +42,35 @@ def cli_args(N, extra=()):
 
 
 def run_cli(args, n=1):
-    cmd = ([*MPIEXEC, "-n", str(n)] if n > 1 else []) + [PETSCCELL, *args]
-    t0 = time.perf_counter()
-    p = subprocess.run(cmd, capture_output=True, text=True, cwd=ROOT, env=clean_env(), timeout=1800)
-    wall = time.perf_counter() - t0
-    if p.returncode != 0:
-        raise RuntimeError(f"{' '.join(cmd)} failed ({p.returncode}): {p.stderr.strip()[-500:]}")
-    out = p.stdout
+    """The CLI on n ranks; the counts parsed from its summary lines."""
+    r = study.cli(args, ranks=n, timeout=1800)
+    if r.rc != 0:
+        raise RuntimeError(f"{r.command} failed ({r.rc}): {r.stderr.strip()[-500:]}")
+    out = r.stdout
     d, c, w = DONE.search(out), COUNTS.search(out), WALL.search(out)
     if not (d and c and w):
-        raise RuntimeError(f"cannot parse the summary of {' '.join(cmd)}:\n{out[-800:]}")
-    r = {"final_t": float(d["t"]), "final_v_b": float(d["vb"]), "steps": int(c["steps"]),
-         "rejected_steps": int(c["rej"]), "newton_its": int(c["nit"]), "linear_its": int(c["lit"]),
-         "residual_evals": int(c["res"]), "jacobian_evals": int(c["jac"]), "wall_time": float(w["wall"]),
-         "process_wall": wall, "stdout": out}
-    return r, " ".join((["mpiexec --allow-run-as-root", "-n", str(n)] if n > 1 else []) +
-                       [".venv/bin/petsccell", *args])
+        raise RuntimeError(f"cannot parse the summary of {r.command}:\n{out[-800:]}")
+    st = {"final_t": float(d["t"]), "final_v_b": float(d["vb"]), "steps": int(c["steps"]),
+          "rejected_steps": int(c["rej"]), "newton_its": int(c["nit"]), "linear_its": int(c["lit"]),
+          "residual_evals": int(c["res"]), "jacobian_evals": int(c["jac"]), "wall_time": float(w["wall"]),
+          "process_wall": r.wall, "stdout": out}
+    return st, r.command
 
 
 def run_api(N):
-    import petsc4py
-    petsc4py.init(["bench"])
-    from petsc4py import PETSc
-    from petsccell import params
-    from petsccell.run import Simulation
-    P = params.build(dict(BASE, N=N))
-    s = Simulation(P, comm=PETSc.COMM_SELF, log=lambda *a, **k: None)
-    st = s.run()
+    st = study.run(params.build(dict(BASE, N=N)), memo=False).stats
     st["process_wall"] = float("nan")
     return st
 
 
 def vb_row_pattern(N):
-    """Nonzeros of the v_b row of the assembled Jacobian pattern (this process, COMM_SELF)."""
-    import petsc4py
-    petsc4py.init(["bench"])
-    from petsc4py import PETSc
-    from petsccell import params
-    from petsccell.models import MODELS
-    P = params.build(dict(BASE, N=N))
-    m = MODELS[P.model](P, PETSc.COMM_SELF)
-    J = m.matrix()
-    cols, _ = J.getRow(m.global_index("v_b"))
-    fields = sorted({m.fields[c % m.dof].name for c in cols if c < m.nda})
-    return len(cols), fields
+    """Nonzeros of the v_b row of the assembled Jacobian pattern (this process, COMM_SELF),
+    and the fields of its columns."""
+    from petsccell.models import make
+    PETSc = study.init()
+    m = make(params.build(dict(BASE, N=N)), PETSc.COMM_SELF)
+    cols, _ = m.matrix().getRow(m.global_index("v_b"))
+    return len(cols), sorted(set(study.field_of(m, [c for c in cols if c < m.nda])))
 
 
 REPEAT = 2
@@ -110,17 +81,7 @@ def best(runs):
     return min(runs, key=lambda r: r["wall_time"])
 
 
-def load():
-    try:
-        return open("/proc/loadavg").read().split()[:3]
-    except OSError:
-        return ["?"] * 3
-
-
-def md_table(header, rows):
-    out = ["| " + " | ".join(header) + " |", "|" + "|".join("---" for _ in header) + "|"]
-    out += ["| " + " | ".join(str(c) for c in r) + " |" for r in rows]
-    return "\n".join(out)
+load, md_table = study.load, study.md_table
 
 
 def row(label, N, st):
@@ -154,11 +115,8 @@ def log_view_lines(out):
 
 def main():
     t_start = time.perf_counter()
-    un, npr = machine()
-    print("# petsccell benchmark: default simplified run\n")
-    print(f"Command: `{CMD}`; machine `{un}`, nproc = {npr}; date "
-          f"{datetime.datetime.now().astimezone():%Y-%m-%d %H:%M %Z}; {code_state()}; load average at start "
-          f"{' '.join(load())} (the machine may be shared: timings are indicative).\n")
+    print(study.header("petsccell benchmark: default simplified run", CMD,
+                       "the machine may be shared: timings are indicative"))
     print("Case: default reading, Adh0 = 3, Arp0 = 10, perturb_amp 0.05, t_final 1500 min, output_dt 2 min "
           "(751 records, each interpolated and projected onto the constraints), BDF2 adaptive, Newton + LU "
           "(1 rank) or redundant LU (2 ranks).  'wall (TS solve)' is petsccell's own timer (from the start "
@@ -243,15 +201,12 @@ def main():
     rows = []
     for prog in ("2", "0"):
         args = ["-options_file", "options/simplified.opts", "-cell_output", "/tmp/x.h5", "-cell_progress", prog]
-        cmd = [*MPIEXEC, "-n", "2", PETSCCELL, *args]
-        t0 = time.perf_counter()
-        p = subprocess.run(cmd, capture_output=True, text=True, cwd=ROOT, env=clean_env(), timeout=600)
+        p = study.cli(args, ranks=2, timeout=600)
         msg = [l for l in (p.stdout + p.stderr).splitlines() if l.startswith(("petsccell: error", "done:"))]
-        rows.append([f"`mpiexec --allow-run-as-root -n 2 .venv/bin/petsccell {' '.join(args)}`", p.returncode,
-                     msg[0] if msg else "?", f"{time.perf_counter() - t0:.1f}"])
+        rows.append([f"`{p.command}`", p.rc, msg[0] if msg else "?", f"{p.wall:.1f}"])
     print(md_table(["command", "exit code", "result", "process wall [s]"], rows) + "\n")
     print(f"Total benchmark wall time {time.perf_counter() - t_start:.0f} s; load average at the end "
-          f"{' '.join(load())}.")
+          f"{load()}.")
 
 
 if __name__ == "__main__":

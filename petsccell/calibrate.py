@@ -423,6 +423,67 @@ class Calibration:
                      + ("" if all(s == "ok" for s in st) else f"  {st}"))
         return ev
 
+    @property
+    def last(self):
+        """The Evaluation of the last ``evaluate`` (None before the first)."""
+        return self._cache
+
+    # ---------------------------------------------------------- states of points ----
+    def state(self, i):
+        """Point i's current solution at its values: {'f', 'g' (natural-order arrays),
+        'diag' (the model's diagnostics), 'P' (its parameters)}; sets the solver's values."""
+        self.set_values(self.vals[i])
+        return self._arrays(self.X[i])
+
+    def _arrays(self, X):
+        f, g = self.m.gather(X)
+        return {"f": f, "g": g, "diag": self.m.model.diagnostics(f, g), "P": self.m.P}
+
+    def classify(self, i, k=6):
+        """(stable, leading eigenvalue) of point i's current solution at its values
+        (``SteadySolver.classify``; (None, nan) without eigenvalues)."""
+        return self._classify(self.X[i], self.vals[i], k)
+
+    def _classify(self, X, vals, k=6):
+        p = self.S.point(X, 0)
+        self.set_values(vals)
+        self.S.classify(p, k=k)
+        e = complex(p.eigs[0]) if len(p.eigs) else complex(np.nan, np.nan)
+        p.X.destroy()
+        return p.stable, e
+
+    def scan(self, i, x, param, values, totals="start"):
+        """Natural continuation of point i's state at x in ``param`` over ``values``: two legs
+        from the point's own value (down, then up), each step a homotopy (``reach``'s) from
+        the previous state; a leg ends where the branch is lost.  ``totals`` ('start' |
+        'equilibrium', as in the constructor) for the scan only.  Point i itself is not
+        changed.  Returns rows sorted by the parameter: {param, 'status' ('ok' | 'lost'),
+        and for 'ok' rows 'stable', 'eig' (leading eigenvalue) and 'state' (as ``state``)}."""
+        v0 = float(self.points[i].values.get(param, self.vals[i].get(param)))
+        legs = [sorted([v for v in values if v <= v0], reverse=True), sorted([v for v in values if v > v0])]
+        rows, saved = [], self.totals
+        self.totals = totals
+        try:
+            for leg in legs:
+                X, vals = self.X[i].copy(), dict(self.vals[i])
+                for v in leg:
+                    new = dict(self.values(x, i), **{param: v})
+                    res = self._homotopy(X, vals, new, i)
+                    if res is None:
+                        rows.append({param: v, "status": "lost"})
+                        break
+                    X.destroy()
+                    X, p, _ = res
+                    p.X.destroy()
+                    vals = new
+                    st, e = self._classify(X, new)
+                    self.set_values(new)
+                    rows.append({param: v, "status": "ok", "stable": st, "eig": e, "state": self._arrays(X)})
+                X.destroy()
+        finally:
+            self.totals = saved
+        return sorted(rows, key=lambda r: r[param])
+
     # ---------------------------------------------------------------- Jacobian ----
     def _dF_dx(self, X, x, i, k, out):
         """F_{x_k} at state X by central differences in x_k (one-sided at a bound)."""

@@ -15,7 +15,8 @@ state at each Arp0)?  And the tension bound of the force balance at each target.
 
 Output: a markdown report on stdout and in <out>/report.md; <out>/fit.csv, points.csv,
 adh0_scan.csv, arp0_scan.csv, vb_fit.png.  Start states (run files) are made with the CLI
-when missing or at another N (<out>/starts/).
+when missing or at another N (<out>/starts/, reused while their configuration is
+unchanged).
 """
 from __future__ import annotations
 
@@ -23,115 +24,61 @@ import argparse
 import csv
 import json
 import os
-import subprocess
 import sys
 import time
 
 import numpy as np
 
-ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
-sys.path.insert(0, ROOT)
-CELL = os.path.join(ROOT, ".venv", "bin", "petsccell")
+from petsccell import params, study
+
+ROOT = study.ROOT
 DEFAULT_FREE = ["mu", "pi0", "kappa", "theta_in"]
-
-LINES = []
-
-
-def out(s=""):
-    print(s, flush=True)
-    LINES.append(s)
+out = study.Report()
 
 
 # ------------------------------------------------------------------- start states ----
 def start_file(path, opts_file, N, outdir):
-    """The run file ``path`` if it exists at this N, else a CLI run of ``opts_file`` at N."""
-    import h5py
+    """The run file ``path`` if it holds a run at this N, else a run of ``opts_file`` at N
+    (reused while its configuration is unchanged)."""
     if path and os.path.exists(path):
-        with h5py.File(path, "r") as f:
-            if int(f.attrs.get("param:N", -1)) == N and len(f["t"]):
-                return path
-    h5 = os.path.join(outdir, "starts", f"{os.path.basename(opts_file)[:-5]}_N{N}.h5")
-    if os.path.exists(h5):
-        return h5
-    os.makedirs(os.path.dirname(h5), exist_ok=True)
-    cmd = [CELL, "-options_file", opts_file, "-cell_N", str(N), "-cell_output", h5, "-cell_progress", "0",
-           "-cell_output_dt", "50"]
+        d = study.read_run(path)
+        if int(d.params.get("N", -1)) == N and len(d.t):
+            return path
+    cfg = study.config(os.path.relpath(opts_file, ROOT), "-cell_N", N, "-cell_progress", "0", "-cell_output_dt", "50")
     t0 = time.time()
-    r = subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True)
-    if r.returncode:
-        raise RuntimeError(f"{' '.join(cmd)} failed: {r.stderr.strip()[-500:]}")
-    out(f"- start state made: `{' '.join(cmd[1:])}` ({time.time() - t0:.0f} s)")
+    h5, r = study.run_file(cfg, os.path.join(outdir, "starts", f"{os.path.basename(opts_file)[:-5]}_N{N}.h5"))
+    if r is not None:
+        out(f"- start state made: `{cfg.command(h5)[len('.venv/bin/petsccell '):]}` ({time.time() - t0:.0f} s)")
     return h5
 
 
 # ---------------------------------------------------------------- state numbers ----
-def state_numbers(cal, i):
-    """Speed, rear release and the tension bound of point i's current state."""
-    m = cal.m
-    f, g = m.gather(cal.X[i])
-    d = m.diagnostics(f, g)
-    P = m.P
+def state_numbers(s):
+    """Speed, rear release and the tension bound of a state (``Calibration.state``)."""
+    f, g, d, P = s["f"], s["g"], s["diag"], s["P"]
     vb = g["v_b"]
-    front, rear = ("right", "left") if vb >= 0 else ("left", "right")
-    csa = f["c_sa"][:-1]
+    front, rear = study.front_rear(vb)
+    csa = f["c_sa"]
     th = d[f"tips/theta_{front}"]
     k = 1.0 - th + th * P.kappa_Gamma
     D0 = d[f"tips/drive_{front}"] + k * d[f"tips/tau_{front}"]   # drive without the tension
     PhiL = P.Phi_u * P.L
     return {"v_b": vb, "csa_rear/max": float(csa[0 if vb >= 0 else -1] / csa.max()),
-            "csa_max_at": float(m.x_cells()[int(np.argmax(csa))] if vb >= 0 else P.L - m.x_cells()[int(np.argmax(csa))]),
             "V_front": d[f"tips/V_{front}"], "V_rear": d[f"tips/V_{rear}"],
             "p_poly_front": d[f"tips/p_poly_{front}"], "dtau": PhiL * abs(vb),
             "dtau_max": D0 / k - P.tau0, "v_max": (D0 / k - P.tau0) / PhiL if PhiL > 0 else float("inf")}
 
 
-def classify(cal, i):
-    p = cal.S.point(cal.X[i], 0)
-    cal.set_values(cal.vals[i])
-    cal.S.classify(p)
-    e = p.eigs[0] if len(p.eigs) else complex(np.nan, np.nan)
-    p.X.destroy()
-    return p.stable, e
-
-
 def scan(cal, i, x, param, values, totals="start"):
-    """Natural continuation of point i's state at x along ``param`` (values ordered away
-    from the point's own value; two legs from it), with stability and state numbers."""
-    from petsccell.calibrate import TargetPoint
-    base = cal.points[i]
-    v0 = float(base.values.get(param, cal.vals[i].get(param)))
-    legs = [sorted([v for v in values if v <= v0], reverse=True), sorted([v for v in values if v > v0])]
+    """v_b along ``param`` from point i's state at x (``Calibration.scan``), with stability
+    and state numbers."""
     rows = []
-    save_tot = cal.totals
-    cal.totals = totals
-    for leg in legs:
-        X, vals = cal.X[i].copy(), dict(cal.vals[i])
-        for v in leg:
-            new = dict(cal.values(x, i), **{param: v})
-            res = cal._homotopy(X, vals, new, i)
-            if res is None:
-                rows.append({param: v, "status": "lost"})
-                break
-            X.destroy()
-            X, p, _ = res
-            p.X.destroy()
-            vals = new
-            # classify/state numbers on a scratch point slot
-            cal.points.append(TargetPoint(dict(base.values, **{param: v}), base.target, base.sigma))
-            cal.X.append(X)
-            cal.vals.append(new)
-            j = len(cal.points) - 1
-            st, e = classify(cal, j)
-            cal.set_values(new)
-            row = dict({param: v, "status": "ok", "stable": st, "eig_re": e.real, "eig_im": e.imag},
-                       **state_numbers(cal, j))
-            cal.points.pop()
-            cal.X.pop()
-            cal.vals.pop()
-            rows.append(row)
-        X.destroy()
-    cal.totals = save_tot
-    return sorted(rows, key=lambda r: r[param])
+    for r in cal.scan(i, x, param, values, totals=totals):
+        if r["status"] == "ok":
+            r = dict({param: r[param], "status": "ok", "stable": r["stable"], "eig_re": r["eig"].real,
+                      "eig_im": r["eig"].imag}, **state_numbers(r["state"]))
+        rows.append(r)
+    return rows
 
 
 # ------------------------------------------------------------------------- main ----
@@ -148,9 +95,7 @@ def main():
     ap.add_argument("--no-checks", action="store_true", help="skip the phenomena checks")
     ap.add_argument("--verbose", action="store_true", help="print every residual evaluation")
     a, petsc_args = ap.parse_known_args()
-    import petsc4py
-    petsc4py.init([sys.argv[0]] + petsc_args)
-    from petsc4py import PETSc
+    study.init(petsc_args)
     from petsccell import calibrate as C
 
     t_start = time.time()
@@ -166,16 +111,15 @@ def main():
     extra = [t for t in base.get("options", [])]
     if a.N is not None:
         extra += ["-cell_N", str(a.N)]
-    P = C.build_params(opts_file, extra, root=ROOT)
+    P = study.config(os.path.relpath(opts_file, ROOT), *extra).params()
     a.N = P.N
     free_names = a.free.split(",") if a.free else ([f.name for f in T["free"]] or DEFAULT_FREE)
     by_name = {f.name: f for f in T["free"]}
     free = [by_name[n] if n in by_name else C.free_from_spec(n) for n in free_names]
-    from petsccell.provenance import code_state, machine
-    un, npr = machine()
+    un, npr = study.machine()
     out(f"# Calibration of the full model — {time.strftime('%Y-%m-%d %H:%M UTC', time.gmtime())}")
     out()
-    out(f"- machine: `{un}`, nproc = {npr}, PETSc {'.'.join(map(str, PETSc.Sys.getVersion()))}, {code_state()}")
+    out(f"- machine: `{un}`, nproc = {npr}, PETSc {study.petsc_version()}, {study.code_state()}")
     out(f"- command: `.venv/bin/python runs/calibrate.py {' '.join(sys.argv[1:])}`")
     out(f"- targets: `{os.path.relpath(a.targets, ROOT)}` ({len(T['points'])} points, sigma_mode "
         f"{T['sigma_mode']}); base: `{os.path.relpath(opts_file, ROOT)}` + `{' '.join(extra)}` (N = {P.N})")
@@ -192,7 +136,7 @@ def main():
     out("| factor | parameters | base value | bounds (value) | why free |")
     out("|---|---|---|---|---|")
     for f in free:
-        b = C._params.input_value(P, f.params[0])
+        b = params.input_value(P, f.params[0])
         out(f"| {f.name} | {', '.join(f.params)} | {b:g} | [{b * 10 ** f.lo:.4g}, {b * 10 ** f.hi:.4g}] | {f.reason} |")
     out()
 
@@ -233,7 +177,7 @@ def main():
     out("|---|---|" + "---|" * len(names))
     out("| \\|r\\| (sigma units) | " + f"{ev0.norm:.3f} | " + " | ".join(f"{results[k]['eval'].norm:.3f}" for k in names) + " |")
     for j, f in enumerate(free):
-        b = C._params.input_value(P, f.params[0])
+        b = params.input_value(P, f.params[0])
         cells = []
         for k in names:
             r = results[k]
@@ -281,7 +225,7 @@ def main():
         for k in names:
             r = results[k]
             for j, f in enumerate(free):
-                b = C._params.input_value(P, f.params[0])
+                b = params.input_value(P, f.params[0])
                 w.writerow([k, f.name, " ".join(f.params), b, r["x"][j], 10 ** r["x"][j], b * 10 ** r["x"][j],
                             r["unc"]["se"][j], r["unc"]["se_value"][f.name], r["unc"]["at_bound"][j],
                             r["eval"].norm, r["iterations"], r["function_evals"], r["jacobian_evals"],
@@ -319,8 +263,7 @@ def main():
         if best["eval"].status[i] != "ok":
             out(f"| {pt.label} | {best['eval'].status[i]} | | | | | | | |")
             continue
-        bc.set_values(bc.vals[i])
-        s = state_numbers(bc, i)
+        s = state_numbers(bc.state(i))
         need = bc.m.P.Phi_u * bc.m.P.L * pt.target
         out(f"| {pt.label} | {abs(s['v_b']):.4f} | {s['dtau']:.2f} | {need:.2f} | {s['dtau_max']:.1f} | "
             f"{s['v_max']:.3g} | {s['V_front']:.3f} | {s['V_rear']:.3f} | {s['csa_rear/max']:.2f} |")
@@ -331,8 +274,7 @@ def main():
         phenomena(a, C, P, T, free, best_name, best, x0, cal0, rest_start, names, results)
         simplified_check(a, free, best_name, best)
     out(f"Total wall time: {time.time() - t_start:.0f} s")
-    with open(os.path.join(a.out, "report.md"), "w") as fh:
-        fh.write("\n".join(LINES) + "\n")
+    out.save(os.path.join(a.out, "report.md"))
 
 
 def phenomena(a, C, P, T, free, best_name, best, x0, cal0, rest_start, names, results):
@@ -344,14 +286,13 @@ def phenomena(a, C, P, T, free, best_name, best, x0, cal0, rest_start, names, re
     rows = []
     for tag, cal, x in (("base", cal0, x0), (best_name, bc, xb)):
         cal.evaluate(x)
-        st_m, e_m = classify(cal, i3) if cal._cache.status[i3] == "ok" else (None, complex(np.nan))
+        st_m, e_m = cal.classify(i3) if cal.last.status[i3] == "ok" else (None, complex(np.nan))
         rest = C.from_run(P, rest_start, free, [C.TargetPoint(dict(T["points"][i3].values), 0.0, 1.0, "rest")],
                           sigma_mode=T["sigma_mode"])
         evr = rest.evaluate(x)
-        st_r, e_r = classify(rest, 0) if evr.status[0] == "ok" else (None, complex(np.nan))
-        cal.set_values(cal.vals[i3])
-        sn = state_numbers(cal, i3)
-        rows.append((tag, cal._cache.v[i3], st_m, e_m, evr.v[0], st_r, e_r, sn))
+        st_r, e_r = rest.classify(0) if evr.status[0] == "ok" else (None, complex(np.nan))
+        sn = state_numbers(cal.state(i3))
+        rows.append((tag, cal.last.v[i3], st_m, e_m, evr.v[0], st_r, e_r, sn))
         rest.destroy()
     pt = T["points"][i3]
     out(f"At {', '.join(f'{k} = {v:g}' for k, v in pt.values.items())}:")
@@ -406,16 +347,17 @@ def phenomena(a, C, P, T, free, best_name, best, x0, cal0, rest_start, names, re
 SHARED_WITH_SIMPLIFIED = ("mu", "kappa", "rho")
 
 
-def _cont(opts, param, to, log, stem):
-    """One `petsccell continue` run; returns its CSV rows (dicts) or None."""
-    cmd = [CELL, "continue"] + opts + ["-cell_cont_param", param, "-cell_cont_to", str(to), "-cell_cont_out", stem,
-                           "-cell_progress", "0"] + (["-cell_cont_log"] if log else [])
-    r = subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True)
-    if r.returncode or not os.path.exists(stem + ".csv"):
-        out(f"- `{' '.join(cmd[1:])}` failed: {r.stderr.strip()[-300:]}")
+def _cont(cfg, param, to, log, stem):
+    """One branch as `petsccell continue` computes it (``study.continuation``, also written
+    to <stem>.csv/.h5/.png); rows {param, v_b, stable, fold}, or None if it failed."""
+    from petsccell.continuation import ContinuationError
+    cfg = cfg.plus("-cell_cont_param", param, "-cell_cont_to", to, *(["-cell_cont_log"] if log else []))
+    try:
+        pts, _, _ = study.continuation(cfg, stem)
+    except (ContinuationError, ValueError, RuntimeError) as e:
+        out(f"- `{cfg.command()[len('.venv/bin/petsccell '):]}` (continue) failed: {str(e).splitlines()[0][:300]}")
         return None
-    with open(stem + ".csv") as fh:
-        return [{k: float(v) for k, v in row.items()} for row in csv.DictReader(fh)]
+    return [{param: q.lam, "v_b": q.value, "stable": q.stable, "fold": q.fold} for q in pts]
 
 
 def simplified_check(a, free, best_name, best):
@@ -423,9 +365,7 @@ def simplified_check(a, free, best_name, best):
     saturate in Adh0 and have an optimum in Arp0 (Fig. integrins5)?  Base and best fit:
     a transient from a strong perturbation (so that a migrating state is found where one
     exists), then pseudo-arclength continuation in Adh0 (log) and Arp0 both ways."""
-    from petsccell import params
-    base_opts = ["-options_file", "options/simplified.opts"]
-    Pb = params.from_options_file(os.path.join(ROOT, "options", "simplified.opts"))
+    Pb = study.config("options/simplified.opts").params()
     shared = [(j, f) for j, f in enumerate(free) if f.name in SHARED_WITH_SIMPLIFIED]
     out(f"## The simplified model with the fitted factors ({best_name})")
     out()
@@ -435,25 +375,21 @@ def simplified_check(a, free, best_name, best):
         "options/simplified.opts ... -cell_perturb_amp 0.3 -cell_t_final 4000`; branches by `petsccell continue`.")
     out()
     work = os.path.join(a.out, "simplified")
-    os.makedirs(work, exist_ok=True)
     for tag, x in (("base", np.zeros(len(free))), (best_name, best["x"])):
         extra = []
         for j, f in shared:
             for p in f.params:
                 extra += [f"-cell_{p}", f"{params.input_value(Pb, p) * 10 ** x[j]:.6g}"]
-        opts = base_opts + extra
-        h5 = os.path.join(work, f"start_{tag}.h5")
-        cmd = [CELL] + opts + ["-cell_perturb_amp", "0.3", "-cell_t_final", "4000", "-cell_output", h5,
-                               "-cell_progress", "0", "-cell_output_dt", "100"]
-        r = subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True)
-        if r.returncode:
-            out(f"- {tag}: start transient failed: {r.stderr.strip()[-300:]}")
+        cfg = study.config("options/simplified.opts", *extra, "-cell_progress", "0")
+        h5, r = study.run_file(cfg.plus("-cell_perturb_amp", "0.3", "-cell_t_final", "4000", "-cell_output_dt", "100"),
+                               os.path.join(work, f"start_{tag}.h5"), check=False)
+        if r is not None and r.error:
+            out(f"- {tag}: start transient failed: {r.error[:300]}")
             continue
-        opts_r = opts + ["-cell_restart", h5]
         br = {}
         for par, lo, hi, log in (("Adh0", 0.01, 20.0, True), ("Arp0", 1.0, 20.0, False)):
-            legs = [_cont(opts_r, par, lo, log, os.path.join(work, f"{tag}_{par}_down")),
-                    _cont(opts_r, par, hi, log, os.path.join(work, f"{tag}_{par}_up"))]
+            legs = [_cont(cfg.plus("-cell_restart", h5), par, end, log, os.path.join(work, f"{tag}_{par}_{d}"))
+                    for end, d in ((lo, "down"), (hi, "up"))]
             rows = [row for leg in legs if leg for row in leg]
             br[par] = sorted(rows, key=lambda row: row[par])
         out(f"- **{tag}** (`{' '.join(extra) or 'printed defaults'}`): " + simplified_verdict(br))

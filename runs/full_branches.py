@@ -20,22 +20,16 @@ unstable branch between mu_c and the fold -- the threshold of Fig. PolStab.
 from __future__ import annotations
 
 import argparse
-import csv
 import os
-import platform
-import subprocess
-import sys
 import time
-from concurrent.futures import ProcessPoolExecutor
 
 import numpy as np
 
-from petsccell.provenance import write_rows
+from petsccell import study
+from petsccell.branches import draw_branch
 
-ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
-sys.path.insert(0, ROOT)
-OUT = os.path.join(ROOT, "runs", "full_branches")
-CELL = os.path.join(ROOT, ".venv", "bin", "petsccell")
+OUT = os.path.join(study.ROOT, "runs", "full_branches")
+INDICATORS = ("Fc_rear", "Fc_tip", "csa_rear", "csa_tip")
 
 READING_VARIANTS = [
     ("petsccell default (full.opts)", []),
@@ -54,84 +48,33 @@ READING_VARIANTS = [
 
 
 def transient(tag, opts_file, extra, N):
-    """Run an options file with extra options to t_final; returns the HDF5 path."""
-    h5 = os.path.join(OUT, "starts", f"{tag}_{os.path.basename(opts_file)[:-5]}.h5")
-    os.makedirs(os.path.dirname(h5), exist_ok=True)
-    cmd = [CELL, "-options_file", opts_file, "-cell_N", str(N), "-cell_output", h5, "-cell_progress", "0",
-           "-cell_output_dt", "20", *extra]
-    r = subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True)
-    if r.returncode:
-        raise RuntimeError(f"{' '.join(cmd)}: {r.stderr.strip().splitlines()[-1] if r.stderr else r.returncode}")
-    return h5
+    """The run file of an options file with extra options at N (runs/full_branches/starts/,
+    reused while the configuration is unchanged)."""
+    cfg = study.config(opts_file, "-cell_N", N, "-cell_progress", "0", "-cell_output_dt", "20", *extra)
+    return study.run_file(cfg, os.path.join(OUT, "starts", f"{tag}_{os.path.basename(opts_file)[:-5]}.h5"))[0]
 
 
 def build_params(extra, N):
-    from petsccell import params
-    return params.from_options_file(os.path.join(ROOT, "options", "full.opts"), ["-cell_N", str(N), *extra])
+    return study.config("options/full.opts", "-cell_N", N, *extra).params()
 
 
 def solver_from(h5, extra, N, param="mu"):
-    """(SteadySolver, steady point) from the last record of a run file."""
-    import petsc4py
-    petsc4py.init([sys.argv[0]])
-    from petsc4py import PETSc
-    from petsccell import params
-    from petsccell.continuation import SteadySolver, steady_model_from
-    from petsccell.models import MODELS
-    from petsccell.output import read_state
-    P = build_params(extra, N)
-    m = MODELS[P.model](P, PETSc.COMM_SELF)
-    f, g = read_state(h5, m)
-    X = m.createGlobalVec()
-    m.scatter_from(f, g, X)
-    from petsccell.continuation import ContinuationError
-    from petsccell.run import Simulation
-    for attempt in range(4):
-        sm, Xs = steady_model_from(m, X)
-        S = SteadySolver(sm, param=param, log=True)
-        try:
-            p = S.solve(Xs)
-            break
-        except ContinuationError:
-            if attempt == 3:
-                raise
-            # not close enough to a steady state: integrate 3000 min more and try again
-            Q = params.with_values(P, t_final=3000.0, output="", progress=0.0, perturb_amp=0.0,
-                                   perturb_sym=0.0, steady_tol=1e-8)
-            sim = Simulation(Q, comm=PETSc.COMM_SELF)
-            sim.run(X)
-            X = sim.X
-    S.classify(p)
-    return S, p
+    """(SteadySolver, classified steady point) from the last record of a run file."""
+    return study.steady(h5, build_params(extra, N), param=param, log=True)
 
 
 def rest_pitchfork(S, p, mus):
     """Natural continuation of the rest branch over ``mus`` (from p); the pitchfork is
-    where the leading odd eigenvalue changes sign (secant on it).  Returns (points,
-    mu_c or None)."""
+    where the leading odd eigenvalue changes sign (secant in log mu).  Returns (points,
+    mu_c or None, leading odd growth rates)."""
     pts = S.natural(p.X, mus, stability=True, on_fail="stop")      # a lost rest branch ends the scan
-    # the largest growth rate among the odd (symmetry-breaking) modes found
-    lead = [max([e.real for e, par in zip(q.eigs, q.parities) if par == "odd"], default=np.nan) for q in pts]
-    mu_c = None
-    for i in range(len(pts) - 1):
-        if not (np.isfinite(lead[i]) and np.isfinite(lead[i + 1])):
-            continue
-        if lead[i] > 0 >= lead[i + 1] or lead[i] <= 0 < lead[i + 1]:
-            a, b = np.log10(pts[i].lam), np.log10(pts[i + 1].lam)
-            mu_c = 10 ** (a - lead[i] * (b - a) / (lead[i + 1] - lead[i]))
-            break
-    return pts, mu_c, lead
+    lead = study.leading(pts, "odd")
+    return pts, study.crossing([q.lam for q in pts], lead, log=True), lead
 
 
 def _odd_crossing(pts):
     """mu where the leading odd eigenvalue changes sign along a branch (secant in log mu)."""
-    lead = [max([e.real for e, par in zip(q.eigs, q.parities) if par == "odd"], default=np.nan) for q in pts]
-    for i in range(len(pts) - 1):
-        a, b = lead[i], lead[i + 1]
-        if np.isfinite(a) and np.isfinite(b) and (a > 0 >= b or a <= 0 < b):
-            la, lb = np.log10(pts[i].lam), np.log10(pts[i + 1].lam)
-            return 10 ** (la - a * (lb - la) / (b - a))
-    return None
+    return study.crossing([q.lam for q in pts], study.leading(pts, "odd"), log=True)
 
 
 def migrating_branch(S, p, mu_end, max_points=400):
@@ -141,13 +84,11 @@ def migrating_branch(S, p, mu_end, max_points=400):
 
 
 def write_csv(path, pts, name="mu"):
-    with open(path, "w", newline="") as fh:
-        w = csv.writer(fh)
-        w.writerow([name, "v_b", "stable", "eig_re", "eig_im", "fold", "Fc_rear", "Fc_tip", "csa_rear", "csa_tip"])
-        for q in pts:
-            e = q.eigs[0] if len(q.eigs) else complex(np.nan, np.nan)
-            w.writerow([q.lam, q.v_b, q.stable, e.real, e.imag, int(q.fold)] +
-                       [q.indicators.get(k, np.nan) for k in ("Fc_rear", "Fc_tip", "csa_rear", "csa_tip")])
+    study.write_points(path, pts, name, INDICATORS)
+
+
+def fold_vb(f):
+    return f["obs"]["v_b"]
 
 
 # ----------------------------------------------------------------------------- mu ----
@@ -171,10 +112,10 @@ def study_mu(N):
     print(f"\n## Bifurcation diagram in mu (N = {N}, options/full.opts; {time.time() - t0:.0f} s)\n")
     print(f"- rest branch: pitchfork (odd mode) at **mu_c = {mu_c:.4f}** (input units; x400 -> "
           f"{400 * mu_c:.0f} Pa min)" if mu_c else "- rest branch: no change of stability in the range")
-    fu = [f for f in folds_up if f["v_b"] > 0]
+    fu = [f for f in folds_up if fold_vb(f) > 0]
     for f in folds_up:
         print(f"- migrating branch (from the polarized state, towards larger mu): fold at mu = {f['lam']:.4f}, "
-              f"v_b = {f['v_b']:+.5f} um/min")
+              f"v_b = {fold_vb(f):+.5f} um/min")
     if mu_c and fu:
         mf = max(f["lam"] for f in fu)
         kind = "subcritical" if mf > mu_c else "supercritical"
@@ -182,13 +123,13 @@ def study_mu(N):
               f"{mu_c:.4f} < mu < {mf:.4f} (bistability window {100 * (mf / mu_c - 1):.1f} % wide)"
               if mf > mu_c else "no bistability"))
     print(f"- the folds met going down in mu (small zig-zags of the migrating branch): "
-          f"{[(round(f['lam'], 4), round(f['v_b'], 5)) for f in folds_down]}")
+          f"{[(round(f['lam'], 4), round(fold_vb(f), 5)) for f in folds_down]}")
     print("\n| mu | rest: leading eigenvalue [1/min] (parity) | migrating: v_b [um/min] | stable |\n|---|---|---|---|")
     rest_all = rest_lo[::-1] + rest
-    mig = sorted([q for q in down + up if q.v_b > 0], key=lambda q: q.lam)
+    mig = sorted([q for q in down + up if q.value > 0], key=lambda q: q.lam)
     for q in rest_all[::4]:
         near = min(mig, key=lambda z: abs(np.log(z.lam / q.lam))) if mig else None
-        mtxt = f"{near.v_b:+.5f} (mu = {near.lam:.3f}) | {near.stable}" if near and abs(np.log(near.lam / q.lam)) < 0.05 \
+        mtxt = f"{near.value:+.5f} (mu = {near.lam:.3f}) | {near.stable}" if near and abs(np.log(near.lam / q.lam)) < 0.05 \
             else "- | -"
         print(f"| {q.lam:.3f} | {q.eigs[0].real:+.3e} ({q.parity[0] if q.parity else '-'}) | {mtxt} |")
     return mu_c, folds_up
@@ -200,11 +141,10 @@ def fig_mu(rest, mig, folds, mu_c, png):
     import matplotlib.pyplot as plt
     fig, ax = plt.subplots(1, 3, figsize=(16, 4.4))
     for a, zoom in ((ax[0], False), (ax[1], True)):
-        from petsccell.branches import draw_branch
         for branch, col in ((mig, "k"), (rest, "b")):
-            draw_branch(a, [q.lam for q in branch], [q.v_b for q in branch], [q.stable for q in branch], col)
+            draw_branch(a, [q.lam for q in branch], [q.value for q in branch], [q.stable for q in branch], col)
         for f in folds:
-            a.plot(f["lam"], f["v_b"], "rx", ms=8)
+            a.plot(f["lam"], fold_vb(f), "rx", ms=8)
         if mu_c:
             a.plot(mu_c, 0, "ro", mfc="w", ms=8)
         a.set_xlabel("mu (input units; x 400 Pa min)")
@@ -253,24 +193,22 @@ def _reading_case(args):
             note = (f"rest branch: natural scan lost ({lost_at}); by arclength it reaches mu <= {max(lam):.3f}"
                     f"{' (fold)' if S.folds else ''} and is stable at {nst} of {len(arc)} points")
         Sm, pm = solver_from(mig_h5, extra, N)
-        res = {"v_b(mu=2.5)": pm.v_b, "stable(mu=2.5)": pm.stable, "rest eig(mu=2.5)": rest_eig,
+        res = {"v_b(mu=2.5)": pm.value, "stable(mu=2.5)": pm.stable, "rest eig(mu=2.5)": rest_eig,
                "mu_c": mu_c}
         if note:
             res["note"] = note
-        if abs(pm.v_b) < 1e-6:
+        if abs(pm.value) < 1e-6:
             res["note"] = (res.get("note", "") + "; " if "note" in res else "") + "the polarized run ended at rest"
             return label, res, ""
         up, folds = migrating_branch(Sm, pm, 12.0, max_points=300)
-        sgn = np.sign(pm.v_b)
-        f_same = [f for f in folds if np.sign(f["v_b"]) == sgn]
+        sgn = np.sign(pm.value)
+        f_same = [f for f in folds if np.sign(fold_vb(f)) == sgn]
         res["mu_f"] = max((f["lam"] for f in f_same), default=None)
-        res["v_b at fold"] = max(f_same, key=lambda f: f["lam"])["v_b"] if f_same else None
-        res["branch end"] = (up[-1].lam, up[-1].v_b)
-        vb = np.array([q.v_b for q in up])
-        cross = [i for i in range(len(up) - 1) if vb[i] * vb[i + 1] < 0]
-        if cross:          # the branch passes v_b = 0: it meets the rest branch (the pitchfork)
-            i = cross[0]
-            res["mu_c (branch)"] = up[i].lam + (up[i + 1].lam - up[i].lam) * vb[i] / (vb[i] - vb[i + 1])
+        res["v_b at fold"] = fold_vb(max(f_same, key=lambda f: f["lam"])) if f_same else None
+        res["branch end"] = (up[-1].lam, up[-1].value)
+        mc_branch = study.crossing([q.lam for q in up], [q.value for q in up])
+        if mc_branch is not None:          # the branch passes v_b = 0: it meets the rest branch (the pitchfork)
+            res["mu_c (branch)"] = mc_branch
             if mu_c is None:
                 res["note"] = (res.get("note", "") + "; " if "note" in res else "") + (
                     f"the migrating branch meets v_b = 0 at mu = {res['mu_c (branch)']:.3f}")
@@ -295,8 +233,7 @@ def _reading_case(args):
 
 def study_readings(N, jobs):
     t0 = time.time()
-    with ProcessPoolExecutor(jobs) as ex:
-        res = list(ex.map(_reading_case, [(lab, ex_, N) for lab, ex_ in READING_VARIANTS]))
+    res = study.pmap(_reading_case, [(lab, ex_, N) for lab, ex_ in READING_VARIANTS], jobs=jobs)
     print(f"\n## Pitchfork and fold in mu for each reading (N = {N}; {time.time() - t0:.0f} s)\n")
     print("| reading (one change from options/full.opts) | migrating v_b at mu = 2.5 | rest: leading eig at 2.5 | "
           "pitchfork mu_c | fold mu_f | bistable window | v_b at the fold |")
@@ -313,7 +250,7 @@ def study_readings(N, jobs):
               f"{r['rest eig(mu=2.5)']:+.2e} | {fmt(mc)} | {fmt(mf)} | {win} | {fmt(r.get('v_b at fold'), '%+.5f')} |"
               + (f" {r['note']}" if "note" in r else ""))
         rows.append({"reading": label, **{k: v for k, v in r.items() if not isinstance(v, tuple)}})
-    write_rows(os.path.join(OUT, "readings.csv"), rows)
+    study.write_rows(os.path.join(OUT, "readings.csv"), rows)
 
 
 # ------------------------------------------------------------------- Adh0, Arp0 ----
@@ -323,15 +260,9 @@ def study_param(name, lo, hi, N):
     rest_h5 = transient("default", "options/symmetric.opts", [], N)
     out = {}
     for kind, h5 in (("migrating", mig_h5), ("rest", rest_h5)):
-        pts_all, folds_all = [], []
-        for end in (lo, hi):
-            S, p = solver_from(h5, [], N, param=name)
-            pts = S.arclength(p.X, end, ds=0.05, ds_max=0.25, max_points=200, stability=True, lam_min=lo,
-                              lam_max=hi)
-            pts_all += pts[1:] if end == hi else pts[::-1]      # branch order: lo ... start ... hi
-            folds_all += S.folds
-        write_csv(os.path.join(OUT, f"{name}_{kind}.csv"), pts_all, name)
-        out[kind] = (pts_all, folds_all)
+        out[kind] = study.branch(lambda: solver_from(h5, [], N, param=name), lo, hi, ds=0.05, ds_max=0.25,
+                                 max_points=200, stability=True)     # branch order: lo ... start ... hi
+        write_csv(os.path.join(OUT, f"{name}_{kind}.csv"), out[kind][0], name)
     fig_param(name, out, os.path.join(OUT, f"{name}.png"))
     print(f"\n## v_b({name}) of the full model (N = {N}, options/full.opts, mu = 2.5; {time.time() - t0:.0f} s)\n")
     mig, folds = out["migrating"]
@@ -341,10 +272,10 @@ def study_param(name, lo, hi, N):
     for i in sel:
         q = mig[i]
         ind = q.indicators
-        print(f"| {q.lam:.4g} | {q.v_b:+.5f} | {q.stable} | {q.eigs[0].real:+.2e} | {ind['Fc_rear']:.3e} | "
+        print(f"| {q.lam:.4g} | {q.value:+.5f} | {q.stable} | {q.eigs[0].real:+.2e} | {ind['Fc_rear']:.3e} | "
               f"{ind['Fc_tip']:.3e} | {ind['csa_rear']:.4g} | {ind['csa_tip']:.4g} |")
     for f in folds:
-        print(f"- fold at {name} = {f['lam']:.4g}, v_b = {f['v_b']:+.5f}")
+        print(f"- fold at {name} = {f['lam']:.4g}, v_b = {fold_vb(f):+.5f}")
     print(f"\n(rows in branch order: the branch is followed from {lo:g} through the start state to {hi:g}; "
           "where it folds the parameter goes back and forth)")
     rest, _ = out["rest"]
@@ -360,10 +291,9 @@ def fig_param(name, out, png):
     fig, ax = plt.subplots(1, 2, figsize=(12, 4.4))
     for kind, col in (("migrating", "k"), ("rest", "b")):
         pts, folds = out[kind]
-        from petsccell.branches import draw_branch
-        draw_branch(ax[0], [q.lam for q in pts], np.abs([q.v_b for q in pts]), [q.stable for q in pts], col, kind)
+        draw_branch(ax[0], [q.lam for q in pts], np.abs([q.value for q in pts]), [q.stable for q in pts], col, kind)
         for f in folds:
-            ax[0].plot(f["lam"], abs(f["v_b"]), "rx")
+            ax[0].plot(f["lam"], abs(fold_vb(f)), "rx")
     pts = out["migrating"][0]
     lam = [q.lam for q in pts]
     a = ax[1]
@@ -402,8 +332,8 @@ def fig11(N):
         for q in S.natural(p.X, vals):
             if q.lam in paper:
                 f, g = S.m.gather(q.X)
-                states[q.lam] = (f, g, S.m.diagnostics(f, g)["force/F"])
-    m = S.m
+                states[q.lam] = (f, g, S.m.model.diagnostics(f, g)["force/F"])
+    m = S.m.model
     fig, ax = plt.subplots(2, 2, figsize=(12, 7.5))
     print(f"\n## Fig. integrinsasfsa: the migrating state at four Adh0 (N = {N}, options/full.opts)\n")
     print("| Adh0 | paper v_b | petsccell v_b | max c_sa [1/um^2] | c_sa(rear)/max | min F front half [Pa/um] | max F rear 10 % [Pa/um] |")
@@ -411,13 +341,7 @@ def fig11(N):
     for a, lam in zip(ax.ravel(), sorted(paper)):
         f, g, F = states[lam]
         vb = g["v_b"]
-        x, xf = m.x_cells(), m.x_faces()
-        if vb < 0:        # orient with the front on the right, as in the paper
-            x, xf = m.P.L - x[::-1], m.P.L - xf[::-1]
-            f = {k: v[:-1][::-1] if len(v) == m.npts and k != "v" else v[::-1] for k, v in f.items()}
-            F = -F[::-1]
-        else:
-            f = {k: v[:-1] if k != "v" else v for k, v in f.items()}
+        x, xf, f, F = study.orient(f, F, vb, m.x_cells(), m.x_faces(), m.P.L)   # front on the right, as in the paper
         for k in ("c_sa", "c_s", "c_f", "c_a"):
             a.plot(x, f[k], label=k)
         a.set_yscale("log")
@@ -443,8 +367,7 @@ def main():
     ap.add_argument("--jobs", type=int, default=2)
     a = ap.parse_args()
     os.makedirs(OUT, exist_ok=True)
-    print(f"# full-model branches — {time.strftime('%Y-%m-%d')} on {platform.node()} ({os.cpu_count()} cores); "
-          f"command: .venv/bin/python runs/full_branches.py {' '.join(a.what)} --N {a.N}")
+    print(study.title("full-model branches", f".venv/bin/python runs/full_branches.py {' '.join(a.what)} --N {a.N}"))
     for w in a.what:
         if w == "mu":
             study_mu(a.N)

@@ -17,16 +17,23 @@ from __future__ import annotations
 
 import argparse
 import os
-import platform
-import sys
 import time
 
 import numpy as np
 
-ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
-sys.path.insert(0, ROOT)
-sys.path.insert(0, os.path.join(ROOT, "runs"))
-OUT = os.path.join(ROOT, "runs", "full_threshold")
+from petsccell import params, study
+from petsccell.models import make
+from petsccell.stability import rightmost_eigenvalues
+
+OUT = os.path.join(study.ROOT, "runs", "full_threshold")
+STARTS = os.path.join(study.ROOT, "runs", "full_branches", "starts")   # shared with runs/full_branches.py
+
+
+def start(name, N, param="mu"):
+    """(SteadySolver, steady point) from the transient of options/<name>.opts at N."""
+    cfg = study.config(f"options/{name}.opts", "-cell_N", N, "-cell_progress", "0", "-cell_output_dt", "20")
+    h5, _ = study.run_file(cfg, os.path.join(STARTS, f"default_{name}.h5"))
+    return study.steady(h5, study.config("options/full.opts", "-cell_N", N).params(), param=param, log=True)
 
 
 def main():
@@ -38,77 +45,46 @@ def main():
     ap.add_argument("--rates", type=float, nargs="*", default=[5.0, 20.0, 50.0, 200.0, 1000.0])
     a = ap.parse_args()
     os.makedirs(OUT, exist_ok=True)
-    import petsc4py
-    petsc4py.init([sys.argv[0]])
-    from petsc4py import PETSc
-    from full_branches import build_params, solver_from, transient
-    from petsccell import params
-    from petsccell.run import Simulation
-    from petsccell.stability import rightmost_eigenvalues
-
+    PETSc = study.init()
     t0 = time.time()
-    print(f"# the pulse threshold at mu = {a.mu} — {time.strftime('%Y-%m-%d')} on {platform.node()} "
-          f"({os.cpu_count()} cores); command: .venv/bin/python runs/full_threshold.py --mu {a.mu} --N {a.N}\n")
-    mig_h5 = transient("default", "options/polarized.opts", [], a.N)
-    rest_h5 = transient("default", "options/symmetric.opts", [], a.N)
+    print(study.title(f"the pulse threshold at mu = {a.mu}",
+                      f".venv/bin/python runs/full_threshold.py --mu {a.mu} --N {a.N}") + "\n")
     # migrating and saddle states at mu: follow the branch up to the fold and back
-    S, p = solver_from(mig_h5, [], a.N)
+    S, p = start("polarized", a.N)
     pts = S.arclength(p.X, 12.0, ds=0.05, ds_max=0.3, max_points=400, stability=True, lam_min=0.3, lam_max=12.0)
-    fold_i = next(i for i, q in enumerate(pts) if q.fold and q.v_b > 0)
-    upper = [q for q in pts[:fold_i] if q.v_b > 0]
-    lower = [q for q in pts[fold_i:] if q.v_b > 0]
-    mig = min(upper, key=lambda q: abs(q.lam - a.mu))
-    sad = min(lower, key=lambda q: abs(q.lam - a.mu))
-    for q in (mig, sad):                       # polish exactly at mu
-        S.set_param(a.mu)
-        Y = q.X.copy()
-        S.newton(Y)
-        q.X, q.lam, q.v_b = Y, a.mu, S.m._globals(Y)["v_b"]
-        S.classify(q)
-    Sr, pr = solver_from(rest_h5, [], a.N)
-    Sr.set_param(a.mu)
-    Xr = pr.X.copy()
-    Sr.newton(Xr)
-    pr.X, pr.lam = Xr, a.mu
-    Sr.classify(pr)
+    fold_i = next(i for i, q in enumerate(pts) if q.fold and q.value > 0)
+    upper = [q for q in pts[:fold_i] if q.value > 0]
+    lower = [q for q in pts[fold_i:] if q.value > 0]
+    mig = study.polish(S, min(upper, key=lambda q: abs(q.lam - a.mu)), a.mu)       # exactly at mu
+    sad = study.polish(S, min(lower, key=lambda q: abs(q.lam - a.mu)), a.mu)
+    Sr, pr = start("symmetric", a.N)
+    pr = study.polish(Sr, pr, a.mu)
     print("| state at mu = %g | v_b [um/min] | leading eigenvalues [1/min] |\n|---|---|---|" % a.mu)
     for lab, q in (("rest", pr), ("saddle (unstable polarized branch)", sad), ("migrating", mig)):
-        print(f"| {lab} | {q.v_b:+.6f} | " + ", ".join(f"{z.real:+.2e}{z.imag:+.2e}i" for z in q.eigs[:3]) + " |")
+        print(f"| {lab} | {q.value:+.6f} | " + ", ".join(f"{z.real:+.2e}{z.imag:+.2e}i" for z in q.eigs[:3]) + " |")
 
-    P = params.with_values(build_params([], a.N), mu=a.mu, progress=0.0, output="", perturb_amp=0.0,
-                           perturb_sym=0.0, t_final=a.t_final, output_dt=a.t_final / 400)
+    P = params.with_values(study.config("options/full.opts", "-cell_N", a.N).params(), mu=a.mu, progress=0.0,
+                           output="", perturb_amp=0.0, perturb_sym=0.0, t_final=a.t_final, output_dt=a.t_final / 400)
     runs = {}
-    # 2. the separatrix: the saddle +- 1 % of its unstable eigenvector
-    tm = S._transient_model()
-    tm.P = P
+    # 2. the separatrix: the saddle +- eps of its unstable eigenvector (max-norm relative to the field scales)
+    tm = make(P, PETSc.COMM_SELF)
     Xs = tm.createGlobalVec()
     tm.copy_state_from(S.m, sad.X, Xs)
-    lam, vecs = rightmost_eigenvalues(tm, Xs, k=1, vectors=True)
-    e = vecs[0][0]
-    scale = tm.scale_vector(tm.createGlobalVec())
-    tmp = e.copy()
-    tmp.pointwiseDivide(tmp, scale)
-    e.scale(a.eps / tmp.norm(PETSc.NormType.INFINITY))
+    _, vecs = rightmost_eigenvalues(tm, Xs, k=1, vectors=True)
     for sgn in (+1, -1):
-        X0 = Xs.copy()
-        X0.axpy(sgn, e)
-        tm.solve_algebraic(0.0, X0)
-        sim = Simulation(P, comm=PETSc.COMM_SELF)
-        sim.run(X0)
-        runs[f"saddle {'+' if sgn > 0 else '-'} {100 * a.eps:g} % eigenvector"] = sim.records
+        X0 = study.seed_mode(tm, Xs, vecs[0][0], sgn * a.eps)
+        runs[f"saddle {'+' if sgn > 0 else '-'} {100 * a.eps:g} % eigenvector"] = study.run(P, X=X0).records
     # 3. pulses on the resting state
     Xr_t = tm.createGlobalVec()
     tm.copy_state_from(Sr.m, pr.X, Xr_t)
     for w in (0.25, 0.5):                 # the two readings of the pulse region
         for r in a.rates:
             Q = params.with_values(P, pulse_rate=r, pulse_start=10.0, pulse_duration=0.5, pulse_width=w)
-            sim = Simulation(Q, comm=PETSc.COMM_SELF)
-            sim.run(Xr_t.copy())
-            runs[f"pulse {r:g}/min on [0, {w:g} L]"] = sim.records
+            runs[f"pulse {r:g}/min on [0, {w:g} L]"] = study.run(Q, X=Xr_t.copy()).records
     print(f"\n| run (mu = {a.mu}, {a.t_final:g} min) | v_b at the end [um/min] | outcome |\n|---|---|---|")
     for lab, rec in runs.items():
         vb = rec[-1][1]
-        outcome = ("migrates" if abs(vb) > 0.5 * abs(mig.v_b) else "returns to rest" if abs(vb) < 0.1 * abs(sad.v_b)
+        outcome = ("migrates" if abs(vb) > 0.5 * abs(mig.value) else "returns to rest" if abs(vb) < 0.1 * abs(sad.value)
                    else "in between (slow)")
         print(f"| {lab} | {vb:+.6f} | {outcome} |")
     import matplotlib
@@ -120,8 +96,8 @@ def main():
         v = np.array([y for _, y in rec])
         ax[0 if lab.startswith("saddle") else 1].plot(t, v, label=lab)
     for x in ax:
-        x.axhline(mig.v_b, color="k", ls=":", lw=0.8)
-        x.axhline(sad.v_b, color="r", ls="--", lw=0.8)
+        x.axhline(mig.value, color="k", ls=":", lw=0.8)
+        x.axhline(sad.value, color="r", ls="--", lw=0.8)
         x.axhline(0, color="b", ls=":", lw=0.8)
         x.set_xlabel("t [min]")
         x.set_ylabel("v_b [um/min]")

@@ -1,30 +1,49 @@
 """Regenerate every figure and table under runs/ (one command: `make figures`).
 
-Runs, in order: the simplified-model study, the full-model experiments, the full-model
-readings table, the full-model grid study, the branch and threshold studies and the
-calibration.  Each script prints its markdown tables;
-they are collected in runs/*.md next to the figures.  About 1-1.5 h on 2 cores.
+    .venv/bin/python runs/make_figures.py [--only STEM ...]
+
+Runs, in order: the simplified-model study and branches, the full-model experiments (they
+make the run files the readings table and the calibration start from), readings, grid,
+branch and threshold studies, and the calibration, each with the arguments the docs quote.
+Each script prints its markdown tables; they are collected in the .md file next to its
+figures.  About 40 min on 2 idle cores.  ``--only``: the steps whose script stem (e.g.
+full_grid) is listed.
 """
+import argparse
 import os
 import subprocess
 import sys
+import time
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
-PY = sys.executable
-STEPS = [("runs/simplified_study.py", "runs/simplified_study.md"),
-         ("runs/simplified_branches.py", "runs/simplified_branches.md"),
-         ("runs/full_experiments.py", "runs/full/experiments.md"),
-         ("runs/full_readings.py", "runs/full_readings.md"),
-         ("runs/full_grid.py", "runs/full_grid.md"),
-         ("runs/full_branches.py", "runs/full_branches/report.md"),
-         ("runs/full_threshold.py", "runs/full_threshold.md"),
+STEPS = [("runs/simplified_study.py", [], "runs/simplified_study.md"),
+         ("runs/simplified_branches.py", [], "runs/simplified_branches.md"),
+         ("runs/full_experiments.py", [], "runs/full/experiments.md"),
+         ("runs/full_readings.py", ["--N", "400"], "runs/full_readings.md"),
+         ("runs/full_grid.py", [], "runs/full_grid.md"),
+         ("runs/full_branches.py", ["mu", "adh", "arp", "fig11"], "runs/full_branches/report_main.md"),
+         ("runs/full_branches.py", ["readings"], "runs/full_branches/readings.md"),
+         ("runs/full_threshold.py", [], "runs/full_threshold.md"),
          # writes runs/calibration/report.md itself; its stdout is the same report
-         ("runs/calibrate.py", "runs/calibration/stdout.log")]
+         ("runs/calibrate.py", [], "runs/calibration/stdout.log")]
 
-for script, md in STEPS:
-    print(f"== {script} -> {md}", flush=True)
-    os.makedirs(os.path.dirname(os.path.join(ROOT, md)), exist_ok=True)
-    with open(os.path.join(ROOT, md), "w") as fh:
-        r = subprocess.run([PY, script], cwd=ROOT, stdout=fh, stderr=subprocess.STDOUT)
-    if r.returncode:
-        sys.exit(f"{script} failed (exit {r.returncode}); see {md}")
+
+def main():
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--only", nargs="*", help="script stems to run (default: all)")
+    a = ap.parse_args()
+    for script, args, md in STEPS:
+        if a.only and os.path.basename(script)[:-3] not in a.only:
+            continue
+        print(f"== {script} {' '.join(args)} -> {md}", flush=True)
+        os.makedirs(os.path.dirname(os.path.join(ROOT, md)), exist_ok=True)
+        t0 = time.time()
+        with open(os.path.join(ROOT, md), "w") as fh:
+            r = subprocess.run([sys.executable, script, *args], cwd=ROOT, stdout=fh, stderr=subprocess.STDOUT)
+        if r.returncode:
+            sys.exit(f"{script} failed (exit {r.returncode}); see {md}")
+        print(f"   {time.time() - t0:.0f} s", flush=True)
+
+
+if __name__ == "__main__":
+    main()

@@ -11,45 +11,28 @@ the rest (homogeneous) branch is continued as well.  Writes runs/simplified_bran
 from __future__ import annotations
 
 import argparse
-import csv
 import os
-import platform
-import sys
 import time
 
 import numpy as np
 
-ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
-sys.path.insert(0, ROOT)
-OUT = os.path.join(ROOT, "runs", "simplified_branches")
+from petsccell import params, study
+from petsccell.branches import draw_branch
+
+OUT = os.path.join(study.ROOT, "runs", "simplified_branches")
 
 
-def start(N, rest=False):
-    import petsc4py
-    petsc4py.init([sys.argv[0]])
-    from petsc4py import PETSc
-    from petsccell import params
-    from petsccell.continuation import steady_model_from
-    from petsccell.run import Simulation
+def start(N, rest, name, log):
+    """A fresh (SteadySolver in ``name``, steady point) from the transient of the default
+    simplified run to its steady state (memoized: the transient runs once per N and kind)."""
     P = params.build({"N": N, "t_final": 20000.0, "steady_tol": 1e-8, "output_dt": 500.0, "progress": 0.0,
                       "perturb_amp": 0.0 if rest else 0.05})
-    s = Simulation(P, comm=PETSc.COMM_SELF)
-    s.run()
-    return steady_model_from(s.model, s.X)
+    return study.steady(study.run(P), param=name, log=log, retries=0, classify=False)
 
 
 def branch(name, lo, hi, log, N, rest=False):
-    from petsccell.continuation import SteadySolver
-    sm, Xs = start(N, rest)
-    pts, folds = [], []
-    for end in (lo, hi):
-        S = SteadySolver(sm, param=name, log=log)
-        sm.set_param(name, 3.0 if name == "Adh0" else 10.0)
-        p = S.solve(Xs)
-        seg = S.arclength(p.X, end, ds=0.05, ds_max=0.3, max_points=150, stability=True, lam_min=lo, lam_max=hi)
-        pts += seg[1:] if end == hi else seg[::-1]      # in branch order: lo ... base ... hi
-        folds += S.folds
-    return pts, folds
+    return study.branch(lambda: start(N, rest, name, log), lo, hi, ds=0.05, ds_max=0.3, max_points=150,
+                        stability=True)
 
 
 def main():
@@ -60,8 +43,8 @@ def main():
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
-    print(f"# simplified-model branches — {time.strftime('%Y-%m-%d')} on {platform.node()} ({os.cpu_count()} cores); "
-          f"command: .venv/bin/python runs/simplified_branches.py --Ns {' '.join(map(str, a.Ns))}\n")
+    print(study.title("simplified-model branches",
+                      f".venv/bin/python runs/simplified_branches.py --Ns {' '.join(map(str, a.Ns))}") + "\n")
     fig, ax = plt.subplots(1, 2, figsize=(12, 4.4))
     for j, (name, lo, hi, log) in enumerate((("Adh0", 0.01, 20.0, True), ("Arp0", 1.0, 20.0, False))):
         for N, col in zip(a.Ns, ("k", "m", "c")):
@@ -69,26 +52,22 @@ def main():
             pts, folds = branch(name, lo, hi, log, N)
             rest, _ = branch(name, lo, hi, log, N, rest=True)
             wall = time.time() - t0
-            with open(os.path.join(OUT, f"{name}_N{N}.csv"), "w", newline="") as fh:
-                w = csv.writer(fh)
-                w.writerow([name, "v_b", "stable", "eig_re", "fold"])
-                for q in pts:
-                    w.writerow([q.lam, q.v_b, q.stable, q.eigs[0].real if len(q.eigs) else np.nan, int(q.fold)])
+            study.write_csv(os.path.join(OUT, f"{name}_N{N}.csv"), [name, "v_b", "stable", "eig_re", "fold"],
+                            [[q.lam, q.value, q.stable, study.leading_eig(q).real, int(q.fold)] for q in pts])
             lam = np.array([q.lam for q in pts])
-            from petsccell.branches import draw_branch
-            draw_branch(ax[j], lam, np.abs([q.v_b for q in pts]), [q.stable for q in pts], col, f"N = {N}")
+            draw_branch(ax[j], lam, np.abs([q.value for q in pts]), [q.stable for q in pts], col, f"N = {N}")
             for f in folds:
-                ax[j].plot(f["lam"], abs(f["v_b"]), "rx")
+                ax[j].plot(f["lam"], abs(f["obs"]["v_b"]), "rx")
             unst = [q.lam for q in rest if q.stable is False]
             print(f"\n## {name}, N = {N} ({len(pts)} + {len(rest)} points, {wall:.1f} s)\n")
             print(f"- migrating branch over {name} in [{lam.min():.4g}, {lam.max():.4g}]; folds: "
-                  f"{[(round(f['lam'], 4), round(f['v_b'], 5)) for f in folds] or 'none'}")
+                  f"{[(round(f['lam'], 4), round(f['obs']['v_b'], 5)) for f in folds] or 'none'}")
             print(f"- rest (homogeneous) branch: " + (f"unstable for {name} in [{min(unst):.3g}, {max(unst):.3g}]"
                                                       if unst else "stable everywhere on the range"))
             print(f"\n| {name} | v_b [um/min] | stable | leading eigenvalue [1/min] |\n|---|---|---|---|")
             for i in np.unique(np.linspace(0, len(pts) - 1, min(14, len(pts))).astype(int)):
                 q = pts[i]
-                print(f"| {q.lam:.4g} | {q.v_b:+.5f} | {q.stable} | {q.eigs[0].real:+.2e} |")
+                print(f"| {q.lam:.4g} | {q.value:+.5f} | {q.stable} | {q.eigs[0].real:+.2e} |")
         ax[j].set_xlabel(name)
         ax[j].set_ylabel("|v_b| [um/min]")
         if log:

@@ -3,43 +3,36 @@
 
 One command regenerates every number and figure of docs/results-simplified.md:
 
-    .venv/bin/python runs/simplified_study.py
+    .venv/bin/python runs/simplified_study.py [--quick]
 
 prints markdown tables to stdout and writes CSV + PNG into runs/simplified_study/.
-Cases (all with -cell_steady_tol 1e-8, -cell_t_final 20000, -cell_output_dt 10):
+Cases (all with -cell_steady_tol 1e-8, -cell_t_final 20000, -cell_output_dt 10, records
+projected onto the constraints (-cell_output_project) as when the numbers were made):
   (a) default reading, N = 200, Adh0 = 3, Arp0 = 10: v_b(t) and final profiles;
   (b) the model as printed and single-reading variants of the default;
   (c) v_b vs Adh0 (Arp0 = 10) and vs Arp0 (Adh0 = 3) at N = 200 and N = 400;
   (d) grid study N = 50 ... 800;
   (e) linear stability of the homogeneous state vs N (petsccell.stability) and of the
       polarized steady states.
-Every case runs in its own process (multiprocessing, 2 workers, 'spawn'), each on
-PETSc.COMM_SELF.  Option-file equivalents are printed next to each table.
+Every case runs in its own process (``study.pmap``: 2 spawned workers), each on
+PETSc.COMM_SELF.  The equivalent CLI command of every case is in cases.csv.  --quick: the
+cases and the stability at N <= 200 only (about a third of the time; the tables keep their
+shape, with '–'/nan for the cases not run; the files go to runs/simplified_study_quick/).
 """
 from __future__ import annotations
 
-import csv
-import datetime
-import multiprocessing as mp
 import os
 import platform
 import sys
 import time
 
-# one BLAS thread per worker process: two workers on two cores (set before numpy is imported;
-# the spawned workers inherit it)
-for _v in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
-    os.environ.setdefault(_v, "1")
-
 import numpy as np
 
-HERE = os.path.dirname(os.path.abspath(__file__))
-ROOT = os.path.dirname(HERE)
-OUT = os.path.join(HERE, "simplified_study")
-sys.path.insert(0, ROOT)
-from petsccell.provenance import code_state, machine  # noqa: E402
+from petsccell import params, study
 
-RUN = {"N": 200, "t_final": 20000.0, "steady_tol": 1e-8, "output_dt": 10.0, "progress": 0.0}
+QUICK = "--quick" in sys.argv[1:]
+OUT = os.path.join(study.ROOT, "runs", "simplified_study" + ("_quick" if QUICK else ""))
+RUN = {"N": 200, "t_final": 20000.0, "steady_tol": 1e-8, "output_dt": 10.0, "output_project": True}
 PRINTED = {"R_scale": "printed", "kappa": "table", "psi_form": "exp", "psi_scale": "table"}
 ADH = (0.01, 0.2, 1.0, 3.0, 5.0, 10.0, 20.0)
 ARP = (1.0, 2.0, 4.0, 7.0, 10.0, 15.0, 20.0)
@@ -47,27 +40,16 @@ GRID = (50, 100, 200, 400, 800)
 STAB_N = (25, 50, 100, 200, 400)
 WORKERS = 2
 FINITE_AMP = 0.5
-CMD = ".venv/bin/python runs/simplified_study.py"
-
-READING_OPT = {"R_scale": "R_scale", "kappa": "kappa_reading", "psi_form": "psi_form",
-               "psi_scale": "psi_scale"}
+CMD = ".venv/bin/python runs/simplified_study.py" + (" --quick" if QUICK else "")
+# exact Newton (no lagged Jacobian) for the output projections, as when the numbers were made
+WORKAROUND_OPTS = {"output_snes_lag_jacobian": "1", "output_snes_lag_preconditioner": "1"}
 
 
 # ------------------------------------------------------------------------------- cases ----
-def cli_command(values, readings):
-    """The equivalent single-run CLI command of a case."""
-    v = dict(RUN, **values)
-    v.pop("progress", None)
-    parts = [".venv/bin/petsccell -cell_model simplified"]
-    parts += [f"-cell_{k} {_fmt(x)}" for k, x in v.items()]
-    parts += [f"-cell_{READING_OPT[k]} {x}" for k, x in readings.items()]
-    parts.append("-cell_output /tmp/case.h5 -cell_progress 0")
-    parts += [f"-{k} {x}" for k, x in WORKAROUND_OPTS.items()]
-    return " ".join(parts)
-
-
-def _fmt(x):
-    return f"{x:g}" if isinstance(x, float) else str(x)
+def case_config(values, readings):
+    """The configuration of a case: the CLI tokens of RUN + values and the readings."""
+    toks = ["-cell_model", "simplified", *study.tokens(dict(RUN, **values), readings), "-cell_progress", "0"]
+    return study.config(None, *toks, petsc=WORKAROUND_OPTS)
 
 
 def make_cases():
@@ -88,30 +70,27 @@ def make_cases():
     add("psi_exp", "b", {}, {"psi_form": "exp"}, profiles=True, label="default, psi_form=exp (psi_scale consistent)")
     add("psi_scale_table", "b", {}, {"psi_scale": "table"}, profiles=True,
         label="default, psi_scale=table (hill)")
-    # (c) sweeps at N = 200 and 400 (N = 200, Adh0 = 3, Arp0 = 10 is 'default')
+    # (c) sweeps at N = 200 and 400 (N = 200, Adh0 = 3, Arp0 = 10 is 'default'; N = 400, Arp0 = 10 is adh3_N400)
     for N in (200, 400):
         for a in ADH:
-            if N == 200 and a == 3.0:
-                continue
-            add(f"adh{a:g}_N{N}", "c_adh", {"Adh0": a, "N": N}, profiles=True, eig=True)
+            if not (N == 200 and a == 3.0):
+                add(f"adh{a:g}_N{N}", "c_adh", {"Adh0": a, "N": N}, profiles=True, eig=True)
         for a in ARP:
-            if a == 10.0 and N == 200:
-                continue
-            if a == 10.0 and N == 400:     # shared with the Adh0 sweep's Adh0 = 3 point
-                continue
-            add(f"arp{a:g}_N{N}", "c_arp", {"Arp0": a, "N": N}, profiles=True, eig=True,
-                restart=(N == 200 and a == 7.0))
+            if a != 10.0:
+                add(f"arp{a:g}_N{N}", "c_arp", {"Arp0": a, "N": N}, profiles=True, eig=True,
+                    restart=(N == 200 and a == 7.0))
     # (d) grid (N = 200 is 'default', N = 400 is adh3_N400)
     for N in GRID:
-        if N in (200, 400):
-            continue
-        add(f"grid_N{N}", "d", {"N": N}, profiles=True, eig=(N <= 100))
+        if N not in (200, 400):
+            add(f"grid_N{N}", "d", {"N": N}, profiles=True, eig=(N <= 100))
     # finite perturbation of the cases that stayed homogeneous: perturb_amp = 0.5
     for cid, vals, rd in (("arp1", {"Arp0": 1.0}, {}), ("arp15", {"Arp0": 15.0}, {}), ("arp20", {"Arp0": 20.0}, {}),
                           ("adh20", {"Adh0": 20.0}, {}), ("grid_N50", {"N": 50}, {}),
                           ("printed_R_amax2", {}, dict(PRINTED, R_scale="amax2")),
                           ("psi_exp", {}, {"psi_form": "exp"}), ("psi_scale_table", {}, {"psi_scale": "table"})):
         add(f"big_{cid}", "f", dict(vals, perturb_amp=FINITE_AMP), rd, profiles=True, label=f"{cid}, perturb_amp {FINITE_AMP:g}")
+    if QUICK:
+        cases = [c for c in cases if c["values"].get("N", 200) <= 200]
     return cases
 
 
@@ -125,97 +104,73 @@ def case_lookup(results):
     return r
 
 
+class Missing(dict):
+    """A case that was not run (--quick): every number is nan, every flag False."""
+
+    def __missing__(self, k):
+        return Missing() if k in ("profiles", "restart") else float("nan")
+
+
+class Lookup(dict):
+    """Cases by id; a case that was not run (--quick) is Missing."""
+
+    def __missing__(self, cid):
+        return Missing(id=cid, label=cid, error="not run", steady=False, readings={})
+
+
 # ------------------------------------------------------------------------------ workers ----
-# Newton for the output projections without the lagged Jacobian that petsccell uses by default
-# since git ac43d12 (with it the projection's line search fails, e.g. at t = 40 min for
-# Adh0 = 0.01, N = 400, and the run stops; see docs/results-simplified.md)
-WORKAROUND_OPTS = {"output_snes_lag_jacobian": "1", "output_snes_lag_preconditioner": "1"}
-
-
-def _init_petsc():
-    import petsc4py
-    petsc4py.init(["simplified_study"])
-    from petsc4py import PETSc
-    opts = PETSc.Options()
-    for k, v in WORKAROUND_OPTS.items():
-        if not opts.hasName(k):
-            opts.setValue(k, v)
-    return PETSc
-
-
 def run_case(case):
     """Run one case to the steady criterion; returns a picklable dict."""
-    PETSc = _init_petsc()
-    from petsccell import params
-    from petsccell.run import Simulation
-    from petsccell import stability
+    from petsccell.fragment1d import dispersion_simplified
+    from petsccell.stability import leading_eigenvalues
+    PETSc = study.init()
+    cfg = case_config(case["values"], case["readings"])
     out = {"id": case["id"], "group": case["group"], "label": case["label"], "values": case["values"],
-           "readings": case["readings"], "error": None,
-           "command": cli_command(case["values"], case["readings"])}
-    vals = dict(RUN, **case["values"])
-    t0 = time.perf_counter()
-    from petsccell.run import SimulationError
-    try:
-        P = params.build(vals, case["readings"])
-        sim = Simulation(P, comm=PETSc.COMM_SELF, log=lambda *a, **k: None)
-        st = sim.run()
-    except SimulationError as e:      # the run stopped early: keep what it produced
-        out["error"] = "run failed: " + str(e).splitlines()[0]
-        if not hasattr(sim, "X") or not sim.records:
-            out["wall_time"] = time.perf_counter() - t0
-            return out
-        st = sim.stats_
-    except (ValueError, RuntimeError) as e:
-        out["error"] = str(e).splitlines()[0]
-        out["wall_time"] = time.perf_counter() - t0
+           "readings": case["readings"], "error": None, "command": cfg.command("/tmp/case.h5")}
+    r = study.run(cfg, check=False, memo=False)
+    out["error"] = r.error
+    if r.stats is None or not r.records:
+        out["wall_time"] = r.process_wall
         return out
-    m = sim.model
-    t = np.array([r[0] for r in sim.records])
-    vb = np.array([r[1] for r in sim.records])
+    m, P, st, X = r.dae, r.P, r.stats, r.X
+    t, vb = r.t, r.head
     out.update({k: st[k] for k in ("final_v_b", "steps", "rejected_steps", "newton_its", "wall_time",
                                    "final_t", "residual_evals", "jacobian_evals")})
-    out["steady"] = bool(sim.steady)
+    out["steady"] = r.steady
     out["max_abs_v_b"] = float(np.max(np.abs(vb)))
     out["t"], out["vb"] = t, vb
     # homogeneous equilibrium and the dispersion relation of its theta branch
-    e = m.eq
+    e = m.model.eq
     K = 2.0 / P.h                                # largest discrete wavenumber (k = pi/h)
-    lam_h, lam_inf = stability.dispersion_simplified(P, e["theta"], e["c_sa"], K)
-    out.update({"theta_star": e["theta"], "c_sa_star": e["c_sa"], "lam_grid": float(lam_h),
-                "lam_inf": lam_inf})
+    lam_h, lam_inf = dispersion_simplified(P, e["theta"], e["c_sa"], K)
+    out.update({"theta_star": e["theta"], "c_sa_star": e["c_sa"], "lam_grid": float(lam_h), "lam_inf": lam_inf})
     # final state: profiles, peaks, residual, direct steady Newton solve from the end state
-    f, g = m.gather(sim.X)
-    th = f["theta"][:-1]
+    f, g = r.arrays()
+    th = f["theta"]
     out["theta_min"], out["theta_max"] = float(th.min()), float(th.max())
-    out["n_peaks"], out["peak_width_cells"] = peaks(th)
+    out["n_peaks"], out["peak_width_cells"] = study.peaks(th)
     out["screening_length"] = float(np.sqrt(P.mu * e["theta"] / (P.kappa * P.Phi0 * e["c_sa"] * e["theta"])))
     out["h"] = P.h
     out["symmetric"] = bool(np.max(np.abs(th - th[::-1])) <= 1e-6 * th.max())
-    Xd, F = sim.X.duplicate(), sim.X.duplicate()
+    Xd, F = X.duplicate(), X.duplicate()
     Xd.set(0.0)
-    m.eval_residual(0.0, sim.X, Xd, F)
+    m.eval_residual(0.0, X, Xd, F)
     out["steady_residual"] = F.norm(PETSc.NormType.INFINITY)
-    Y = sim.X.copy()
-    reason = m.solve_algebraic(0.0, Y, fix=None, prefix="steady_")
-    out["newton_steady_reason"] = int(reason)
-    out["newton_steady_v_b"] = m._globals(Y)["v_b"]
+    Y = X.copy()
+    out["newton_steady_reason"] = int(m.solve_algebraic(0.0, Y, fix=None, prefix="steady_"))
+    out["newton_steady_v_b"] = m.globals_of(Y)["v_b"]
     m.eval_residual(0.0, Y, Xd, F)
     out["newton_steady_residual"] = F.norm(PETSc.NormType.INFINITY)
     if case["profiles"]:
-        d = m.diagnostics(f, g)
-        out["profiles"] = {"x": m.x_cells(), "xf": m.x_faces(), "F": d["force/F"],
-                           **{k: (a if k == "v" else a[:-1]) for k, a in f.items()}}
-    if case["eig"] and sim.steady:
+        out["profiles"] = {"x": m.model.x_cells(), "xf": m.model.x_faces(),
+                           "F": m.model.diagnostics(f, g)["force/F"], **f}
+    if case["eig"] and r.steady:
         if case.get("restart_check"):
-            lam, V, d = stability.leading_eigenvalues(m, sim.X, k=1, vectors=True)
-            lam = stability.leading_eigenvalues(m, sim.X, k=6)
-        else:
-            lam = stability.leading_eigenvalues(m, sim.X, k=6)
-        out["eig_final"] = lam
-        if case.get("restart_check"):
-            out["restart"] = restart_check(PETSc, m, sim.X, V[:, 0], d, vals, case)
+            _, V, d = leading_eigenvalues(m, X, k=1, vectors=True)
+            out["restart"] = restart_check(m, X, V[:, 0], d, P)
+        out["eig_final"] = leading_eigenvalues(m, X, k=6)
     # late-time behaviour: oscillation / drift indicators of v_b(t)
-    out.update(vb_behaviour(t, vb))
+    out.update(study.series_indicators(t, vb))
     return out
 
 
@@ -223,102 +178,28 @@ RESTART_T = 600.0
 RESTART_DT_MAX = ("0.25", "20")
 
 
-def restart_check(PETSc, m, X0, vec, d, vals, case):
+def restart_check(m, X0, vec, d, P):
     """Is the 'steady' end state really stable?  Seed the leading eigenvector (relative
     amplitude 1e-3 of the field scales) and integrate RESTART_T min with the time step
     capped by -ts_adapt_dt_max; fit the growth rate of the v_b oscillation amplitude."""
-    from petsccell import params
-    from petsccell.run import Simulation
-    sc = m.scale_vector(m.createGlobalVec()).getArray(readonly=True)
-    v = np.real(vec)
-    v = v / np.max(np.abs(v / sc[d]))
     out = {}
+    P2 = params.with_values(P, t_final=RESTART_T, steady_tol=0.0, output_dt=0.5)
     for dtmax in RESTART_DT_MAX:
-        X = X0.copy()
-        X.getArray()[d] += 1e-3 * v
-        m.solve_algebraic(0.0, X)
-        opts = PETSc.Options()
-        opts.setValue("ts_adapt_dt_max", dtmax)
-        try:
-            P2 = params.build(dict(vals, t_final=RESTART_T, steady_tol=0.0, output_dt=0.5), case["readings"])
-            s2 = Simulation(P2, comm=PETSc.COMM_SELF, log=lambda *a, **k: None)
-            st = s2.run(X)
-        finally:
-            opts.delValue("ts_adapt_dt_max")
-        t = np.array([r[0] for r in s2.records])
-        vb = np.array([r[1] for r in s2.records])
-        win = np.arange(0.0, RESTART_T, 100.0)
-        amp = np.array([np.ptp(vb[(t >= a) & (t <= a + 100.0)]) for a in win])
-        good = amp > 0
-        rate = float(np.polyfit(win[good] + 50.0, np.log(amp[good]), 1)[0]) if good.sum() >= 2 else float("nan")
-        out[dtmax] = {"amp": amp, "rate": rate, "steps": st["steps"], "t": t, "vb": vb}
+        X = study.seed_mode(m, X0, vec, 1e-3, index=d)
+        r = study.run(P2, X=X, petsc=dict(WORKAROUND_OPTS, ts_adapt_dt_max=dtmax))
+        amp, rate = study.amplitude_growth(r.t, r.head, RESTART_T)
+        out[dtmax] = {"amp": amp, "rate": rate, "steps": r.stats["steps"], "t": r.t, "vb": r.head}
     return out
-
-
-def peaks(th, rel=0.1):
-    """Local maxima of theta whose prominence exceeds rel (max - min) of the profile, and
-    their full widths at half prominence (in cells).  A flat profile has no peaks."""
-    lo, hi = th.min(), th.max()
-    if hi - lo <= 1e-6 * hi:
-        return 0, float("nan")
-    n, out = len(th), []
-    for i in range(n):
-        left = th[i - 1] if i > 0 else -np.inf
-        right = th[i + 1] if i < n - 1 else -np.inf
-        if not (th[i] > left and th[i] >= right):
-            continue
-        # prominence: lowest point between this peak and the nearest higher point on each side
-        l = i
-        while l > 0 and th[l - 1] <= th[i]:
-            l -= 1
-        r = i
-        while r < n - 1 and th[r + 1] <= th[i]:
-            r += 1
-        bl = th[l:i].min() if i > 0 else -np.inf      # no left side at the left edge
-        br = th[i + 1:r + 1].min() if i < n - 1 else -np.inf
-        base = max(bl, br)
-        prom = th[i] - base
-        if prom <= rel * (hi - lo):
-            continue
-        half = base + 0.5 * prom
-        a = i
-        while a > 0 and th[a - 1] > half:
-            a -= 1
-        b = i
-        while b < n - 1 and th[b + 1] > half:
-            b += 1
-        out.append((b - a + 1) if 0 < i < n - 1 else None)
-    widths = [w for w in out if w is not None]
-    return len(out), (float(np.median(widths)) if widths else float("nan"))
-
-
-def vb_behaviour(t, vb):
-    """Indicators: number of extrema of v_b(t) (significant ones, > 1 % of max|v_b|), the
-    relative change of v_b over the last quarter of the run and the time after which
-    v_b stays within 1 % of its final value."""
-    vmax = np.max(np.abs(vb))
-    if vmax == 0:
-        return {"n_extrema": 0, "late_change": 0.0, "t_settle": 0.0}
-    d = np.diff(vb)
-    tol = 1e-4 * vmax
-    s = np.sign(np.where(np.abs(d) > tol, d, 0.0))
-    s = s[s != 0]
-    n_ext = int(np.sum(s[1:] != s[:-1]))
-    t_end = t[-1]
-    i = np.searchsorted(t, 0.75 * t_end)
-    late = float(np.max(np.abs(vb[i:] - vb[-1])) / max(abs(vb[-1]), 1e-300)) if abs(vb[-1]) > 1e-9 else float("nan")
-    far = np.abs(vb - vb[-1]) > 0.01 * max(abs(vb[-1]), 1e-3 * vmax)
-    t_settle = float(t[np.flatnonzero(far)[-1] + 1]) if far.any() and np.flatnonzero(far)[-1] + 1 < len(t) else 0.0
-    return {"n_extrema": n_ext, "late_change": late, "t_settle": t_settle}
 
 
 def stab_case(N):
     """Leading eigenvalues of the homogeneous state (perturb_amp = 0) at N cells."""
-    PETSc = _init_petsc()
-    from petsccell import params, stability
-    from petsccell.fragment1d import SimplifiedFragment
+    from petsccell import laws, stability
+    from petsccell.fragment1d import dispersion_simplified
+    from petsccell.models import make
+    PETSc = study.init()
     P = params.build({"N": N, "perturb_amp": 0.0, "progress": 0.0})
-    m = SimplifiedFragment(P, PETSc.COMM_SELF)
+    m = make(P, PETSc.COMM_SELF)
     X = stability.homogeneous_state(m)
     t0 = time.perf_counter()
     M, d, _ = stability.reduced_operator(m, X)
@@ -326,36 +207,26 @@ def stab_case(N):
     lam_all = lam_all[np.argsort(-lam_all.real)]
     v0 = stability.eigenvector(M, lam_all[0])
     wall = time.perf_counter() - t0
-    lam = lam_all[:8]
-    e = m.eq
-    K = 2.0 / P.h
-    lam_grid, lam_inf = stability.dispersion_simplified(P, e["theta"], e["c_sa"], K)
+    e = m.model.eq
+    lam_grid, lam_inf = dispersion_simplified(P, e["theta"], e["c_sa"], 2.0 / P.h)
     # discrete dispersion of the even (v_b-free) modes k = n pi/L: K = 2 sin(k h/2)/h
     n = np.arange(2, N + 1, 2)
-    Kn = 2.0 * np.sin(n * np.pi / P.L * P.h / 2) / P.h
-    lam_n, _ = stability.dispersion_simplified(P, e["theta"], e["c_sa"], Kn)
-    # which field carries the leading eigenvector (in units of the field scales)
-    fields = [f.name for f in m.fields]
-    fid = d % m.dof
-    sc = m.scale_vector(m.createGlobalVec()).getArray(readonly=True)[d]
-    v0 = np.abs(v0 / sc)
-    share = {fields[i]: float(np.sum(v0[fid == i] ** 2) / np.sum(v0**2)) for i in range(m.dof)
-             if np.any(fid == i)}
+    lam_n, _ = dispersion_simplified(P, e["theta"], e["c_sa"], 2.0 * np.sin(n * np.pi / P.L * P.h / 2) / P.h)
+    share = study.field_shares(m, d, v0)          # which field carries the leading eigenvector
     lead_field = max(share, key=share.get)
     # the eigenvalue nearest to the dispersion relation at the grid cut-off (theta branch)
     lam_theta = complex(lam_all[np.argmin(np.abs(lam_all - lam_grid))])
     Phi = P.Phi0 * e["c_sa"] * e["theta"]
-    from petsccell import laws
     dS = laws.stress_simplified(np.array(e["theta"]), P)[1]
     dR = laws.assembly(np.array(e["theta"]), P)[1]
     # critical wavenumber: lambda(k_c) = 0  ->  k_c^2 = -dR kappa Phi/(theta (dS + dR mu))
     den = e["theta"] * (dS + dR * P.mu)
     kc = float(np.sqrt(-dR * P.kappa * Phi / den)) if den > 0 else float("nan")
-    return {"N": N, "h": P.h, "lam": lam, "lead_field": lead_field, "lead_share": share[lead_field],
+    return {"N": N, "h": P.h, "lam": lam_all[:8], "lead_field": lead_field, "lead_share": share[lead_field],
             "lam_theta": lam_theta, "lam_grid": float(lam_grid),
             "lam_inf": lam_inf, "lam_even_max": float(lam_n.max()), "wall": wall,
             "theta_star": e["theta"], "c_sa_star": e["c_sa"], "Phi": Phi, "dS": float(dS),
-            "dR": float(dR), "k_c": kc, "n_dof": m.ntot, "n_diff": len(d)}
+            "dR": float(dR), "k_c": kc, "n_dof": m.ntot, "n_diff": len(d), "mu": P.mu, "kappa": P.kappa}
 
 
 def task(arg):
@@ -364,16 +235,7 @@ def task(arg):
 
 
 # ------------------------------------------------------------------------------ output ----
-def md_table(header, rows):
-    out = ["| " + " | ".join(header) + " |", "|" + "|".join("---" for _ in header) + "|"]
-    out += ["| " + " | ".join(str(c) for c in r) + " |" for r in rows]
-    return "\n".join(out)
-
-
-def g(x, fmt="{:+.4e}"):
-    if x is None or (isinstance(x, float) and not np.isfinite(x)):
-        return "–"
-    return fmt.format(x)
+md_table, g, write_csv = study.md_table, study.fmt, study.write_csv
 
 
 def steady_str(r):
@@ -395,19 +257,12 @@ CASE_HDR = ["case", "final v_b [um/min]", "max abs v_b", "steady criterion", "st
             "wall [s]"]
 
 
-def write_csv(path, header, rows):
-    with open(path, "w", newline="") as fh:
-        w = csv.writer(fh)
-        w.writerow(header)
-        w.writerows(rows)
-
-
 # ------------------------------------------------------------------------------- plots ----
 def plots(res, stab):
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
-    R = case_lookup(res)
+    R = Lookup(case_lookup(res))
 
     # (a) v_b(t) and final profiles of the default case
     r = R["default"]
@@ -597,34 +452,29 @@ def main():
     tasks = [("case", c) for c in sorted(cases, key=cost, reverse=True)]
     tasks.insert(2, ("stab", 400))
     tasks += [("stab", N) for N in STAB_N if N != 400]
-    res, stab = [], []
-    ctx = mp.get_context("spawn")
-    with ctx.Pool(WORKERS) as pool:
-        for kind, r in pool.imap_unordered(task, tasks):
-            (res if kind == "case" else stab).append(r)
-            print(f"  [{time.perf_counter() - t_start:6.1f} s] done {kind} "
-                  f"{r['id'] if kind == 'case' else 'N=%d' % r['N']}", file=sys.stderr, flush=True)
-    stab.sort(key=lambda s: s["N"])
-    # parameters needed for the continuum curve (same for all N)
-    _init_petsc()
-    from petsccell import params
-    P0 = params.build({})
-    for s in stab:
-        s["mu"], s["kappa"] = P0.mu, P0.kappa
-    R = case_lookup(res)
+    if QUICK:
+        tasks = [t for t in tasks if t[0] == "case" or t[1] <= 200]
+
+    def done(task_, result):
+        kind, r = result
+        print(f"  [{time.perf_counter() - t_start:6.1f} s] done {kind} "
+              f"{r['id'] if kind == 'case' else 'N=%d' % r['N']}", file=sys.stderr, flush=True)
+    out = study.pmap(task, tasks, jobs=WORKERS, progress=done)
+    res = [r for kind, r in out if kind == "case"]
+    stab = sorted([r for kind, r in out if kind == "stab"], key=lambda s: s["N"])
+    R = Lookup(case_lookup(res))
     wall_total = time.perf_counter() - t_start
 
-    un, npr = machine()
-    today = datetime.datetime.now().astimezone().strftime("%Y-%m-%d %H:%M %Z")
+    un, npr = study.machine()
     print("# petsccell simplified-model study\n")
     print(f"Command: `{CMD}`  (all tables below; total wall time {wall_total:.0f} s with {WORKERS} workers)\n")
-    print(f"Machine: `{un}`, nproc = {npr}; date {today}; Python {platform.python_version()}; "
-          f"code: {code_state()}\n")
-    print("PETSc options set in every worker (exact Newton for the output projections): "
+    print(f"Machine: `{un}`, nproc = {npr}; date {study.now()}; Python {platform.python_version()}; "
+          f"PETSc {study.petsc_version()}; code: {study.code_state()}\n")
+    print("PETSc options of every case (exact Newton for the output projections): "
           + " ".join(f"-{k} {v}" for k, v in WORKAROUND_OPTS.items()) + "\n")
-    print("Every case: -cell_steady_tol 1e-8 -cell_t_final 20000 -cell_output_dt 10 (default "
+    print(f"Every case: -cell_steady_tol 1e-8 -cell_t_final {RUN['t_final']:g} -cell_output_dt 10 -cell_output_project 1 (default "
           "perturb_amp = +0.05: more actin at y = L).  The equivalent single-run CLI command of "
-          "every case is in runs/simplified_study/cases.csv (column 'command').\n")
+          f"every case is in {os.path.relpath(OUT, study.ROOT)}/cases.csv (column 'command').\n")
 
     # ---- (a)
     r = R["default"]
@@ -808,7 +658,7 @@ def main():
     write_csv(os.path.join(OUT, "cases.csv"), cols,
               [[x.get(c, "") for c in cols] for x in sorted(res, key=lambda x: x["id"])])
     plots(res, stab)
-    print(f"Figures and CSV in runs/simplified_study/ (total wall time {time.perf_counter() - t_start:.0f} s).")
+    print(f"Figures and CSV in {os.path.relpath(OUT, study.ROOT)}/ (total wall time {time.perf_counter() - t_start:.0f} s).")
 
 
 # ------------------------------------------------------------- optional: Arp0 grid ----
@@ -824,13 +674,11 @@ def arp_grid():
               "profiles": True, "eig": False, "label": f"Arp0 = {a:g}, N = {N}"}
              for a in ARP_GRID[0] for N in ARP_GRID[1]]
     cases.sort(key=lambda c: -c["values"]["N"])
-    with mp.get_context("spawn").Pool(WORKERS) as pool:
-        res = list(pool.imap_unordered(task, [("case", c) for c in cases]))
-    R = {r["id"]: r for _, r in res}
-    un, npr = machine()
+    R = {r["id"]: r for _, r in study.pmap(task, [("case", c) for c in cases], jobs=WORKERS)}
+    un, npr = study.machine()
     print("## Arp0 grid check (Adh0 = 3, default reading)\n")
     print(f"Command: `{CMD} --arp-grid` (total wall time {time.perf_counter() - t_start:.0f} s with {WORKERS} workers); "
-          f"machine `{un}`, nproc = {npr}; date {datetime.datetime.now().astimezone():%Y-%m-%d %H:%M %Z}.\n")
+          f"machine `{un}`, nproc = {npr}; date {study.now()}; PETSc {study.petsc_version()}; {study.code_state()}.\n")
     rows = []
     for a in ARP_GRID[0]:
         for N in ARP_GRID[1]:
