@@ -124,3 +124,30 @@ def test_targets_file_format(tmp_path, monkeypatch):
     monkeypatch.chdir(tmp_path)          # nested -options_file paths are relative to root, not cwd
     P = C.build_params(os.path.join(ROOT, "options", "polarized.opts"), ["-cell_N", "64"], root=ROOT)
     assert P.model == "full" and P.N == 64 and P.mu == pytest.approx(1000.0)
+
+
+def test_scan_follows_the_branch_without_changing_the_point(simplified_state):
+    """Calibration.scan: natural continuation of a point's state in one parameter; each row
+    equals an independent solve at that value; the point itself keeps its state."""
+    free = [C.FreeParameter("kappa", ("kappa",), math.log10(0.5), 0.0, 0.0)]
+    cal = _calibration(simplified_state, free, [C.TargetPoint({"Adh0": 3.0}, 0.02, 0.002)])
+    ev = cal.evaluate(cal.x0)
+    assert cal.last is ev and ev.status == ["ok"]
+    X0, vals0 = cal.X[0].copy(), dict(cal.vals[0])
+    rows = cal.scan(0, cal.x0, "Adh0", [2.0, 2.5, 4.0])
+    assert [r["Adh0"] for r in rows] == [2.0, 2.5, 4.0] and all(r["status"] == "ok" for r in rows)
+    for r in rows:
+        ref = _calibration(simplified_state, free, [C.TargetPoint({"Adh0": r["Adh0"]}, 0.02, 0.002)])
+        assert abs(r["state"]["g"]["v_b"]) == pytest.approx(ref.evaluate(ref.x0).v[0], rel=1e-6)
+        assert r["state"]["P"].Adh0 == r["Adh0"] and isinstance(r["stable"], bool)
+        assert np.isfinite(r["eig"].real) and (r["eig"].real < 0) == r["stable"]
+    speeds = [abs(r["state"]["g"]["v_b"]) for r in rows]
+    assert speeds[0] > speeds[1] > speeds[2]                  # |v_b| falls with Adh0 (docs/results-simplified.md)
+    assert cal.vals[0] == vals0
+    d = cal.X[0].copy()
+    d.axpy(-1.0, X0)
+    assert d.norm() == 0.0
+    st, e = cal.classify(0)
+    s = cal.state(0)
+    assert abs(s["g"]["v_b"]) == pytest.approx(ev.v[0], rel=1e-12) and s["f"]["theta"].shape == (100,)
+    assert "force/F" in s["diag"] and st is (e.real < 0)
