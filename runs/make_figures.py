@@ -7,7 +7,8 @@ make the run files the readings table and the calibration start from), readings,
 branch and threshold studies, and the calibration, each with the arguments the docs quote.
 Each script prints its markdown tables; they are collected in the .md file next to its
 figures.  About 40 min on 2 idle cores.  ``--only``: the steps whose script stem (e.g.
-full_grid) is listed.
+full_grid) is listed; ``--keep-going``: run the later steps after a failed one (exit 1 at
+the end).
 """
 import argparse
 import os
@@ -31,7 +32,9 @@ STEPS = [("runs/simplified_study.py", [], "runs/simplified_study.md"),
 def main():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--only", nargs="*", help="script stems to run (default: all)")
+    ap.add_argument("--keep-going", action="store_true", help="go on after a failed step")
     a = ap.parse_args()
+    failed = []
     for script, args, md in STEPS:
         if a.only and os.path.basename(script)[:-3] not in a.only:
             continue
@@ -40,9 +43,13 @@ def main():
         t0 = time.time()
         with open(os.path.join(ROOT, md), "w") as fh:
             r = subprocess.run([sys.executable, script, *args], cwd=ROOT, stdout=fh, stderr=subprocess.STDOUT)
+        print(f"   exit {r.returncode}, {time.time() - t0:.0f} s", flush=True)
         if r.returncode:
-            sys.exit(f"{script} failed (exit {r.returncode}); see {md}")
-        print(f"   {time.time() - t0:.0f} s", flush=True)
+            failed.append(script)
+            if not a.keep_going:
+                sys.exit(f"{script} failed (exit {r.returncode}); see {md}")
+    if failed:
+        sys.exit(f"failed: {', '.join(failed)}")
 
 
 if __name__ == "__main__":
