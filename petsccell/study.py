@@ -11,22 +11,25 @@ Runs
 Run files
   ``read_run(path, index)``: times, every time series, the fields and other per-record
   datasets at one record, coordinates, parameters; ``read_stats(path)`` (no ``eval``).
-Steady states and branches
+Steady states, branches, sweeps
   ``steady`` (a steady solver and point from a run, a run file or a state; a state that is
   not close enough is integrated further), ``polish``, ``branch`` (pseudo-arclength both
-  ways from a start, in branch order), ``leading``, ``crossing``, ``point_row``.
+  ways from a start, in branch order), ``continuation`` (``petsccell continue`` in this
+  process), ``sweep`` (``petsccell sweep``'s points, in this process or over workers),
+  ``leading``, ``crossing`` (onsets: where a growth rate or the headline changes sign),
+  ``point_row``/``write_points``.
 Numbers
   ``peaks`` (peaks of a profile and their widths), ``series_indicators`` (extrema, late
   change, settling time of a time series), ``log_growth``, ``amplitude_growth``,
   ``observed_orders`` (grid convergence), ``front_rear``/``orient`` (1-D front on the right),
-  ``field_shares`` (which field carries a mode), ``seed_mode``.
+  ``field_of``/``field_shares`` (which field an index or a mode belongs to), ``seed_mode``.
 Tables and provenance
   ``md_table``, ``fmt``, ``write_csv``, ``write_rows``, ``Report`` (collected markdown
   lines), ``header``/``title`` (command, date, machine, PETSc, code state), ``best_of``,
   ``verdict``, ``measure`` (a timed run for the benchmarks).
 
 PETSc is imported lazily: call ``init(argv)`` first in a script that takes PETSc options.
-Nothing here prints except ``Report``; errors are exceptions.
+Nothing here prints except ``Report``; errors are exceptions (``check=False``: a message).
 """
 from __future__ import annotations
 
@@ -531,6 +534,26 @@ def continuation(spec, stem=None, argv=None, comm=None):
         cmd = spec.command() if isinstance(spec, Config) else "petsccell continue"
         write_branch(stem, P.cont_param, pts, S.folds, argv or cmd.split(), stopped=S.stopped)
     return pts, S.folds, S.stopped
+
+
+def sweep(spec, param, values, polish=True, jobs=1):
+    """``petsccell sweep`` without MPI groups: for each value of ``param`` a transient to the
+    steady criterion (-cell_steady_tol 1e-8, -cell_t_final 20000 unless the configuration
+    gives them) and, with ``polish``, the direct steady solve with its leading eigenvalues
+    (``sweep.solve_point``), on COMM_SELF in this process or over ``jobs`` spawned workers.
+    Returns the rows (dicts with the CLI's sweep.csv keys; a failed point has status
+    'failed' and its message)."""
+    return pmap(_sweep_point, [(spec, param, polish, i, float(v)) for i, v in enumerate(values)], jobs=jobs)
+
+
+def _sweep_point(a):
+    from .sweep import solve_point
+    spec, param, polish, i, v = a
+    P, pe, _ = _as_params(spec)
+    P = prm.with_values(P, sweep=param, sweep_polish=bool(polish))
+    PETSc = init()
+    with petsc_options(None, pe), contextlib.redirect_stdout(open(os.devnull, "w")):
+        return solve_point(P, i, v, PETSc.COMM_SELF)
 
 
 def polish(S, q, value, classify=True):

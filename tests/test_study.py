@@ -280,3 +280,13 @@ def test_params_key_sees_every_resolved_value():
     P = params.build({"N": 30})
     assert study.params_key(P) == study.params_key(params.build({"N": 30, "progress": 7.0}))
     assert study.params_key(P) != study.params_key(params.with_values(P, mu=P.mu * (1 + 1e-12)))
+
+
+def test_sweep_rows_equal_direct_solves(cfg):
+    rows = study.sweep(cfg.plus("-cell_N", "20", "-cell_t_final", "200"), "Adh0", [1.0, 3.0, -1.0])
+    assert [r["value"] for r in rows] == [1.0, 3.0, -1.0] and [r["status"] for r in rows] == ["ok", "ok", "failed"]
+    assert "Adh0" in rows[2]["message"]                              # a bad value fails alone, with its reason
+    for r in rows[:2]:
+        S, p = study.steady(study.run(cfg.plus("-cell_N", "20", "-cell_t_final", "200", "-cell_Adh0", r["value"])))
+        assert r["head_direct"] == pytest.approx(p.value, abs=1e-12) and r["stable"] is p.stable
+        assert 0 < r["t_end"] <= 200.0 and r["steps"] > 0
