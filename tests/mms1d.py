@@ -22,7 +22,7 @@ import numpy as np
 from numpy.polynomial import Polynomial
 
 from petsccell import laws, params
-from petsccell.fragment1d import V_SCALE, SimplifiedFragment
+from petsccell.fragment1d import SimplifiedFragment
 from petsccell.fragment1d_full import FullFragment
 from petsccell.layout import ArrayState
 
@@ -98,19 +98,23 @@ def row_scales(model):
 class Fields:
     """Manufactured fields of the 1-D models on [0, L] (polynomials in y/L).
 
-    The magnitudes are chosen so that the viscous (mu theta v_y)_y, the active stress
-    S(theta)_y and the friction Phi0 c_sa theta (kappa v + v_b) terms are of comparable
-    size (a defect in any one of them shows in the error), with 0 < theta < 1, positive
-    concentrations, v = 0 at the tips (the simplified model's tip condition; the full
-    model's tip rows in their non-polymerizing branch V = 0) and a sign change of v inside."""
+    The magnitudes are chosen so that the terms of each row are of comparable size (a
+    defect in any one of them shows in the error): in the simplified Stokes row the viscous
+    (mu theta v_y)_y, the active stress S(theta)_y and the friction Phi0 c_sa theta
+    (kappa v + v_b) terms; in the full model (``full=True``: mu, psi0, sigma0 are 400
+    times larger by the default reading -cell_stress_scale x400_internal, so c_sa is 100
+    times larger) the viscous, contractile, swelling and (within a factor 10) friction
+    terms of the Stokes rows, and p_y and varphi theta v/(1 - theta) in the Darcy rows.  0 < theta < 1,
+    positive concentrations, v = 0 at the tips (the simplified model's tip condition; the
+    full model's tip rows in their non-polymerizing branch V = 0), a sign change of v inside."""
 
-    def __init__(self, L):
+    def __init__(self, L, full=False):
         self.L = L
         self.theta = poly([0.25, 0.1, -0.15, 0.12], L)
-        self.c_sa = poly([4.0, 2.4, -3.6, 2.0], L)
+        self.c_sa = (100.0 if full else 1.0) * poly([4.0, 2.4, -3.6, 2.0], L)
         self.v = poly([0.0, 0.1, 0.1, -0.6, 0.4], L)          # 0.1 s (1 - s)(1 + 2 s - 4 s^2)
         self.m_b = poly([30.0, 9.0, -12.0], L)
-        self.p = poly([5.0, -10.0, 0.0, 8.0, -2.0], L)
+        self.p = poly([0.05, -0.2, 0.0, 0.3, -0.15], L)
         self.v_b = 0.04
         self.others = {"c_f": poly([50.0, 5.0, -5.0], L), "c_a": poly([30.0, -3.0, 4.0], L),
                        "c_s": poly([140.0, 8.0, -6.0], L), "m_f": poly([10.0, -1.0, 1.5], L)}
@@ -232,7 +236,7 @@ def flow_errors(name, N, comm=None):
     from petsccell.dae import DAE
     comm = comm or PETSc.COMM_SELF
     base = build(name, N, FLOW_VALUES[name])
-    mf = Fields(base.P.L)
+    mf = Fields(base.P.L, full=name == "full")
     rows_f, grows_f = flow_forcing(base, mf)
     m = forced(MODELS[name])(base.P, rows_f, grows_f)
     dae = DAE(m, comm)

@@ -4,49 +4,77 @@ Each test samples smooth manufactured fields (polynomials in y/L, tests/mms1d.py
 N = 20, 40, 80 cells (L = 10 um, default parameters), evaluates the model's own discrete
 operator (the ``Fragment1D`` methods on a ``layout.ArrayState``, or the rows of
 ``SimplifiedFragment.residual`` / ``FullFragment.residual``) and compares it with the exact
-operator, or solves a forced problem with the DAE core and compares the solution.  Cell
-fields are point values at the cell centres, face fields at the faces.  An observed order
-is log2(e_N / e_2N) of two successive grids; every one is asserted within 0.2 of the design
-order unless the table says otherwise.  Norm: max over the rows named.
+operator, or solves a forced problem (the model's rows minus the manufactured forcing)
+and compares the solution.  Cell fields are point values at the cell centres, face fields
+at the faces.  An observed order is log2(e_N / e_2N) of two successive grids; each is
+asserted within 0.2 of the design order.  Norm: the max over the rows named (L1 where
+said); tip cells/faces are either included (where their closure is of the interior's
+order) or measured separately against the closure's predicted leading error.
 
-ORDERS (observed on N = 20/40/80 unless noted; measured 2026-12-16, 2-core Linux, PETSc
-3.26.1, command ``.venv/bin/python -m pytest -q tests/test_mms.py``; no time stepping
-except the last row, whose values are at t = 1 min)
+Observed orders (N = 20/40/80 unless noted), measured 2026-12-16 on the 2-core Linux
+machine, PETSc 3.26.1, with ``.venv/bin/python -m pytest -q tests/test_mms.py`` (the
+values printed by a scratch wrapper of ``assert_order``); all are of fields or rows
+evaluated once, without time stepping, except the last row (values at t = 1 min):
 
-| operator (rows, norm) | design | observed |
+| operator: rows (norm) | design | observed |
 |---|---|---|
-| upwind ``divergence``, given zero flux at tips, v(0) = v(L) = 0, sign change (all cells) | 1 | 1.00, 1.00 |
-| same with -cell_upwind_eps 1e-3 (all cells) | 1 | 1.00, 1.00 |
-| ``divergence`` zero inflow (outside = 0), outflow at both tips (all cells) | 1 | 0.95, 0.98 |
-| ``divergence`` zero inflow, w = -v_b (c_s, c_sa rows): all cells but the inflow cell | 1 | 0.97, 0.98 |
-| inflow tip cell: truncation error -> -w c_y/2 (an O(1) limit); distance to it | 1 | 0.99, 1.00 |
-| steady (w c)_y = f, zero inflow, global error (all cells) | 1 | 0.96, 0.98 |
-| steady (w c)_y + 5 c = f (reaction-dominated): L1 error / inflow-cell error | 1 / - | 0.98, 0.97 / ~0 |
-| ``diffusion`` interior cells 1..N-2 | 2 | 2.00, 2.00 |
-| ``diffusion`` tip cells: truncation -> -D c_yy/4 (O(1), half-cell Dirichlet); distance | 2 | 2.00, 2.00 |
-| -(D c_y)_y + c = f, c = c_f0 at tips, global error (all cells) | 2 | 2.00, 2.00 |
-| ``face_friction`` interior faces / tip faces (one-sided) | 2 / 1 | 1.90, 1.95 / 0.97, 0.99 |
+| upwind ``divergence``, given zero flux at the tips, w = 0 there, sign change: all cells | 1 | 1.00, 1.00 |
+| same with -cell_upwind_eps 1e-4 | 1 | 1.02, 1.05 |
+| ``divergence`` zero inflow (outside = 0), outflow at both tips: all cells | 1 | 0.95, 0.98 |
+| zero inflow at the front, w = -v_b (the c_s, c_sa rows): all but the inflow cell | 1 | 0.97, 0.98 |
+| same, inflow cell: its truncation error (an O(1) error) | 0 | -0.04, -0.02 |
+| same, inflow cell: truncation error minus its limit -w c_y/2 | 1 | 0.99, 1.00 |
+| inflow at both tips: all but the inflow cells | 1 | 0.87, 0.94 |
+| inflow at both tips: inflow cells (O(1)) | 0 | -0.13, -0.06 |
+| inflow at both tips: inflow cells minus -w c_y/2 | 1 | 0.97, 0.99 |
+| steady (w c)_y = f, zero inflow at the front: solution error, all cells | 1 | 0.96, 0.98 |
+| steady (w c)_y + 5 c = f (reaction-dominated): L1 solution error | 1 | 0.98, 0.97 |
+| same: inflow-cell error (= w c_y/(2 (5 + |w|/h)) within 10 %) | - | -0.02, 0.02 |
+| ``diffusion``: interior cells 1..N-2 | 2 | 2.00, 2.00 |
+| ``diffusion`` tip cells: truncation minus its O(1) limit -D c_yy/4 (half-cell Dirichlet) | 2 | 2.00, 2.00 |
+| -(D c_y)_y = f, c = c_f0 at the tips: solution error, all cells | 2 | 2.00, 2.00 |
+| -(D c_y)_y + 15 c = f (reaction-dominated), N = 80/160/320 (see below) | 2 | 1.70, 1.86 |
+| ``face_friction``: interior faces (mean of the two cells) | 2 | 1.90, 1.95 |
+| ``face_friction``: tip faces (the tip cell's value) | 1 | 0.97, 0.98 |
+| ``face_friction``: tip faces minus h/2 Phi_y | 2 | 1.98, 1.99 |
 | ``trapezoid_weights`` quadrature | 2 | 2.00, 2.00 |
-| simplified Stokes row (mu theta, S(theta), friction), inner faces | 2 | 1.91, 1.96 |
+| c_s, c_sa rows with v_b = 0 (kinetics at v_c of the cell centre, Bell factors active) | 2 | 1.92, 1.96 |
+| simplified Stokes row (mu theta, S(theta), friction): inner faces | 2 | 1.91, 1.95 |
 | simplified v_b row (force balance) | 2 | 1.98, 2.00 |
-| simplified flow solve (v, v_b) for given theta, c_sa: v (faces) / v_b | 2 | 1.99, 2.00 / 1.99, 2.00 |
-| full Darcy rows, inner faces (row / h) | 2 | 1.97, 1.98 |
+| simplified flow solve (v, v_b) for given theta, c_sa: v on the faces | 2 | 1.99, 2.00 |
+| simplified flow solve: v_b | 2 | 1.99, 2.00 |
+| full Darcy rows, inner faces (row / h) | 2 | 1.98, 1.99 |
 | full Stokes rows, inner faces (row / h) | 2 | 2.00, 2.00 |
-| full left half-cell row: integrated / per unit length (row / (h/2)) | 2 / 1 | 1.96, 1.98 / 0.96, 0.98 |
+| full left half-cell row, integrated | 2 | 1.94, 1.97 |
+| full left half-cell row, per unit length (row / (h/2)) | 1 | 0.94, 0.97 |
 | full v_b row (force balance + membrane friction) | 2 | 1.98, 2.00 |
-| full flow solve (v, p, v_b), tips in the V = 0 branch: v / p / v_b | 2 | 2.00, 2.00 / 1.99, 1.99 / 2.00, 2.00 |
-| whole simplified model, BDF run to t = 1 min, L1 error of every field, N = 80/160/320 | 1 | 1.03 - 1.40 (last pair 1.03 - 1.15) |
+| full tip rows, rV - D branch, -cell_tip_law_theta inflow | 2 | 1.99, 1.99 |
+| full tip rows, rV - D branch, -cell_tip_law_theta cell (the default) | 1 | 0.98, 0.99 |
+| full flow solve (v, p, v_b), tips in the V = 0 branch: v on the faces | 2 | 2.00, 2.00 |
+| full flow solve: p on the cells | 2 | 1.99, 2.00 |
+| full flow solve: v_b | 2 | 2.00, 2.00 |
+| whole simplified model, forced, BDF to t = 1 min, N = 80/160/320: L1 errors (below) | 1 | 1.02 - 1.30 |
 
-Lower order than the interior, by design of the closures: the zero-inflow tip cell of the
-upwind transport and the half-cell Dirichlet tip cell of the diffusion have an O(1) local
-truncation error (tested to converge to its predicted value), and the full model's left
-half-cell Stokes row is first order per unit length; the global errors are still of the
-design order (transport 1, diffusion 2, flow 2).  One exception: when reaction dominates
-transport in the inflow cell (lambda >> |w|/h, e.g. the substrate-bound integrins c_s,
-c_sa with v_b ~ 0.04 um/min and rates ~ 5/min), the inflow cell's error is
-w c_y/(2 (lambda + |w|/h)), O(1) in h until h < |w|/lambda (~ 0.01 um): in the max norm
-the order is ~0 on practical grids (the time-dependent run shows it too: c_s max-norm
-orders 0.1 - 0.3), while the L1 error is first order.
+The forced BDF run (values at t = 1 min, L1 error of each field; v_b: its error):
+theta 1.14, 1.07; c_f 1.30, 1.15; c_a 1.23, 1.15; c_s 1.07, 1.02; c_sa 1.09, 1.05;
+v 1.14, 1.08; v_b 1.14, 1.09 (asserted: every order >= 0.8, the last within 0.2 of 1).
+
+Lower order than the interior, by design of the closures: the zero-inflow tip cell of
+the upwind transport and the half-cell Dirichlet tip cell of the diffusion have an O(1)
+local truncation error (tested to converge to its predicted value), and the full model's
+left half-cell Stokes row is first order per unit length; the solution errors are still of
+the design order (transport 1, diffusion 2, flow 2).  The tip law with the default
+-cell_tip_law_theta cell is first order (theta of the tip cell for theta at the tip; with
+-cell_tip_law_theta inflow it is second order; no solve with the tips in this branch is
+tested here).  Where a reaction rate lam dominates the tip cell (lam >> |w|/h for
+transport, lam >> 3 D/h^2 for diffusion) the O(1) tip truncation is damped by lam instead:
+the inflow cell's error is w c_y/(2 (lam + |w|/h)), O(1) in h until h < |w|/lam (~0.01 um
+for c_s, c_sa with v_b ~ 0.04 um/min and rates ~ 5/min), so the max-norm order is ~0 on
+practical grids while the L1 order is 1 (in the forced BDF run the max-norm orders of c_s
+are 0.11, 0.09 and of c_sa 0.35, 0.48); for diffusion (c_f, rate ~ 15/min) the order
+reaches 2 only from N ~ 100 on (N = 20..320: 0.83, 1.37, 1.70, 1.86).  This is not a
+defect of the closures: for the real solution, with its boundary layer of width |w|/lam,
+the cell value is the layer's cell average to leading order.
 """
 import os
 import subprocess
@@ -58,6 +86,7 @@ import pytest
 from helpers import MPIEXEC, ROOT, clean_env
 from mms1d import GRIDS, Fields, build, coords, dense_jacobian, flow_errors, orders, poly, row_scales
 from mms1d import TRANSIENT_GRIDS, scalar_state, state, transient_errors
+from petsccell import laws
 
 L = 10.0        # the default fragment length (checked below)
 TOL = 0.2       # |observed - design| order tolerance
@@ -240,7 +269,7 @@ def test_diffusion_reaction_dominated_tip_cell():
 # --------------------------------------------- friction and quadrature (1-D) ----
 def test_face_friction_and_trapezoid_weights():
     mf = Fields(L)
-    e_in, e_tip, e_q = [], [], []
+    e_in, e_tip, e_one, e_q = [], [], [], []
     g = poly([1.0, 2.0, -3.0, 0.0, 5.0], L)
     for N in GRIDS:
         m = build("simplified", N)
@@ -248,19 +277,24 @@ def test_face_friction_and_trapezoid_weights():
         U = state(m, f, gl)
         mk = m.masks(U)
         _, xf = coords(m)
-        err = m.face_friction(U, mk) - mf.friction(m.P)(xf)
+        Phi = mf.friction(m.P)
+        err = m.face_friction(U, mk) - Phi(xf)
         e_in.append(np.max(np.abs(err[1:N])))
         e_tip.append(np.max(np.abs(err[[0, N]])))
+        # one-sided: the tip cell's value Phi(h/2), Phi(L - h/2): error +-h/2 Phi_y + O(h^2)
+        lead = 0.5 * m.P.h * Phi.deriv()(np.array([0.0, L])) * np.array([1.0, -1.0])
+        e_one.append(np.max(np.abs(err[[0, N]] - lead)))
         e_q.append(abs(np.sum(m.trapezoid_weights(mk) * g(xf)) - (g.integ()(L) - g.integ()(0.0))))
     assert_order(e_in, 2.0, "face friction, interior faces (mean of the two cells)")
     assert_order(e_tip, 1.0, "face friction, tip faces (one-sided)")
+    assert_order(e_one, 2.0, "face friction, tip faces minus h/2 Phi_y (the tip cell's value)")
     assert_order(e_q, 2.0, "trapezoidal weights")
 
 
 # ------------------------------------------------------------- flow rows ----
 def residual_rows(name, N, values=None):
     m = build(name, N, values)
-    mf = Fields(L)
+    mf = Fields(L, full=name == "full")
     f, g = mf.sample(m)
     fd = {k: np.zeros_like(a) for k, a in f.items()}
     rows, grows = m.residual(0.0, state(m, f, g), state(m, fd, {"v_b": 0.0}))
@@ -312,6 +346,73 @@ def test_full_model_rows():
     assert_order(e_half, 2.0, "left half-cell row (integrated)")
     assert_order(e_half_pl, 1.0, "left half-cell row (per unit length)")
     assert_order(e_vb, 2.0, "full v_b row")
+
+
+BELL = {"rho_beta": 2000.0, "rho_gamma": 500.0}        # Bell factors active (as in test_fragment1d)
+
+
+def test_integrin_reaction_coupling_second_order():
+    """With v_b = 0 the substrate-bound integrin rows are the kinetics K(c, a, F_c) alone
+    (no transport): F_c = Phi0 theta v_c with v_c the mean of the face velocities at the
+    cell centre (+ v_b) makes them O(h^2) on every cell (Bell factors active).  (K_f does
+    not depend on F_c; the c_a row is transported, O(h).)"""
+    e = {"c_s": [], "c_sa": []}
+    for N in GRIDS:
+        m = build("simplified", N, BELL)
+        P = m.P
+        mf = Fields(L)
+        mf.v_b = 0.0
+        f, g = mf.sample(m)
+        fd = {k: np.zeros_like(a) for k, a in f.items()}
+        rows, _ = m.residual(0.0, state(m, f, g), state(m, fd, {"v_b": 0.0}))
+        xc, _ = coords(m)
+        val = {k: a for k, a in f.items() if k != "v"}
+        F_c = P.Phi0 * val["theta"] * (P.kappa * mf.v(xc) + mf.v_b)
+        K = laws.integrin_kinetics(val["c_f"], val["c_a"], val["c_s"], val["c_sa"], P.a_max * val["theta"],
+                                   F_c, P)[0]
+        assert np.max(np.abs(P.rho_beta * F_c)) > 0.3                       # the Bell factors matter
+        sc = m.field_scales()
+        e["c_s"].append(np.max(np.abs(rows["c_s"][:N] * sc["c_s"] + K[2])))
+        e["c_sa"].append(np.max(np.abs(rows["c_sa"][:N] * sc["c_sa"] + K[3])))
+    for k, v in e.items():
+        assert_order(v, 2.0, f"{k} row with v_b = 0 (kinetics at v_c of the cell centre)")
+
+
+def darcy_consistent_p(mf, P):
+    """mf.p plus a quadratic in y/L such that p_y = varphi theta v/(1 - theta) at both tips
+    (the tip rows extrapolate the pressure from the tip cell by Darcy's law) plus 1000 Pa
+    (a drive D > 0: the tip rows are in their polymerizing branch r V - D)."""
+    g = lambda y: P.varphi * mf.theta(y) / (1.0 - mf.theta(y)) * mf.v(y)
+    d0, d1 = g(0.0) - mf.p.deriv()(0.0), g(L) - mf.p.deriv()(L)
+    return mf.p + poly([1000.0, L * d0, L * (d1 - d0) / 2.0], L)
+
+
+@pytest.mark.parametrize("reading,design", [("inflow", 2.0), ("cell", 1.0)])
+def test_full_tip_rows_polymerizing_branch(reading, design):
+    """The tip complementarity rows min(V/V_s, (r V - D)/G_s) with V > 0 at both tips and
+    D > 0 (the rV - D branch): the tip pressure is the tip cell's pressure extrapolated
+    by half a cell of Darcy's law (O(h^2)); the tip law's theta is theta_in
+    (-cell_tip_law_theta inflow: O(h^2) overall) or the tip cell's theta (cell, the
+    default: theta(h/2) for theta(0), O(h))."""
+    e = []
+    for N in GRIDS:
+        m = build("full", N, readings={"tip_law_theta": reading})
+        P = m.P
+        mf = Fields(L, full=True)
+        mf.v = mf.v + poly([0.05, -0.1], L)                 # V_0 = v(0) = 0.05, V_L = -v(L) = 0.05
+        mf.p = darcy_consistent_p(mf, P)
+        f, g = mf.sample(m)
+        fd = {k: np.zeros_like(a) for k, a in f.items()}
+        rows, _ = m.residual(0.0, state(m, f, g), state(m, fd, {"v_b": 0.0}))
+        tauL, tauR = m.tensions(mf.v_b)
+        ex = []
+        for y, V, tau, stim in ((0.0, mf.v(0.0), tauL, P.stim_poly), (L, -mf.v(L), tauR, 0.0)):
+            one = lambda x: np.array([float(x)])
+            c, (_, _, r, D) = m.tip_balance(one(mf.theta(y)), one(V), one(mf.p(y)), one(mf.m_b(y)), tau, stim)
+            assert float(r[0] * V - D[0]) < 0.0                 # the r V - D branch is the minimum
+            ex.append(float(c[0]))
+        e.append(np.max(np.abs(rows["v"][[0, N]] - np.array(ex))))
+    assert_order(e, design, f"tip rows, tip_law_theta {reading}")
 
 
 # --------------------------------------------------------- global flow solves ----
