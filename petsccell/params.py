@@ -185,8 +185,8 @@ PARAMS = [
     Param("theta_in", 0.05, "1", "inflow theta at a polymerizing tip (-cell_tip_theta fixed)",
           bounds="unit_open"),
     # --- configuration and numerics -------------------------------------------------
-    Param("model", "simplified", "", "configuration: simplified (Sec. 4.3) | full (Sec. 4.2)",
-          kind="str", group="run", choices=("simplified", "full")),
+    Param("model", "simplified", "", "configuration (the registry of petsccell.models)",
+          kind="str", group="run"),
     Param("N", 100, "", "number of finite-volume cells on [0, L]", kind="int", bounds="int>=8",
           group="numerics"),
     Param("upwind_eps", 0.0, "um/min", "smoothing of |w| in upwind fluxes (0: exact upwind)",
@@ -265,11 +265,22 @@ KNOWN_OPTIONS = set(PARAM_BY_NAME) | set(READING_OPTION)
 # parameters that must lie in (0,1) / [0,1] are tagged by bounds; rate-like parameters are >= 0.
 
 
+def model_names():
+    """The configurations of the model registry (``petsccell.models.MODELS``): the one list."""
+    from .models import MODELS
+    return tuple(MODELS)
+
+
+def _choices(p: Param):
+    return model_names() if p.name == "model" else p.choices
+
+
 def _check_bounds(p: Param, v):
     b = p.bounds
     if p.kind == "str":
-        if p.choices and v not in p.choices:
-            raise ParamError(f"-cell_{p.name}: '{v}' is not one of {', '.join(p.choices)}")
+        ch = _choices(p)
+        if ch and v not in ch:
+            raise ParamError(f"-cell_{p.name}: '{v}' is not one of {', '.join(ch)}")
         return
     if p.kind == "bool":
         return
@@ -522,7 +533,8 @@ def help_text() -> str:
             elif p.kind == "bool":
                 d = "false" if not p.default else "true"
             elif p.kind == "str":
-                d = repr(p.default) + (f" {{{'|'.join(p.choices)}}}" if p.choices else "")
+                ch = _choices(p)
+                d = repr(p.default) + (f" {{{'|'.join(ch)}}}" if ch else "")
             else:
                 d = f"{p.default:g}"
             unit = f"[{p.unit}]" if p.unit else ""
