@@ -1,0 +1,468 @@
+r"""The polar map of a star-shaped domain and its finite-volume operators (no PETSc).
+
+Map.  A star-shaped domain Omega(t) = {r < R(phi, t)} around the frame origin X_c(t) is
+the image of the fixed rectangle (rho, phi) in [0, 1) x [0, 2 pi) under
+
+    x = X_c + rho R(phi, t) (cos phi, sin phi).
+
+The grid is cell-centred: rho_i = (i + 1/2)/Nr, phi_j = (j + 1/2) 2 pi/Nphi, one 2-D DMDA
+of shape (Nr, Nphi), periodic in phi (dim 0 = i = rho, dim 1 = j = phi).
+
+Edge unknown.  Per column j the edge unknown is S_j = R_j^2/2, the area per radian of
+column j (the sector of angle dphi and radius R_j has area S_j dphi), so the area of the
+discrete domain, sum_j S_j dphi, is *linear* in the unknowns: BDF keeps it to solver
+tolerance when S_j' = -(outward volume flux through column j's edge face)/dphi.  Every
+row of column j depends on R_j, which lives on the outer row i = Nr - 1, out of reach of
+a DMDA stencil: a model carries a copy of S on every radial row (rows S_{i,j} - S_{i+1,j}
+= 0) and the operators here read S only at offsets (0, dj), |dj| <= 2.
+
+Geometry of one column (all from S, evaluated at the needed offsets once per residual):
+    R_j = sqrt(2 S_j),  s_j = R'/R = (R_{j+1} - R_{j-1})/(2 dphi R_j)      (centred)
+    J = rho R^2 (Jacobian), cell area A_ij = 2 rho_i drho dphi S_j (a sector: exact)
+    grad rho = (e_r - s e_phi)/R,  grad phi = e_phi/(rho R)   (inverse metric)
+    J g^{rho rho} = rho (1 + s^2), J g^{rho phi} = -s, J g^{phi phi} = 1/rho.
+Face normals are those of the polygonal mesh whose vertices sit at (rho_{i+1/2},
+phi_{j+1/2}) with radius R_{j+1/2} = (R_j + R_{j+1})/2: rho-face normals rho_f N_j with
+N_j = rot_{-90}(X_{j+1/2} - X_{j-1/2}) = (Delta y, -Delta x), phi-face normals
+drho R_{j+1/2} e_phi(phi_{j+1/2}).  The four normals of every cell sum to zero exactly,
+so a constant vector field (the frame velocity V) has zero discrete divergence in every
+cell and sum_j V . N_j = 0 over the edge polygon, and a constant pressure exerts no net
+force on any cell.  The (sector) areas and the mesh-velocity fluxes rho_f^2 S_j' dphi
+through the rho-faces satisfy the geometric conservation law exactly:
+    d/dt A_ij = (rho_{i+1/2}^2 - rho_{i-1/2}^2) S_j' dphi.
+
+Gradients at faces (Cartesian, from the chain rule grad c = c_rho grad rho + c_phi grad phi):
+  rho-face (i+1/2, j): c_rho = (c_{i+1} - c_i)/drho, c_phi = mean of the two cells' centred
+  phi differences; phi-face (i, j+1/2): c_phi = (c_{j+1} - c_j)/dphi, c_rho = mean of the
+  two columns' rho differences (centred; one-sided second order at i = 0 and i = Nr - 1).
+  At the edge face (rho = 1) with a boundary value c_b: c_rho = (8 c_b - 9 c_{N-1} + c_{N-2})
+  /(3 drho), c_phi from c_b of the neighbouring columns; without a boundary value, c_b is
+  the quadratic extrapolation (15 c_{N-1} - 10 c_{N-2} + 3 c_{N-3})/8.
+The face rho = 0 has zero length (rho_f N_j = 0): zero flux, no pole condition.
+
+Everything is written with numpy expressions and the ``petsccell.ad`` helpers, so the
+same code evaluated on ``ad.Dual`` arrays gives the exact Jacobian.
+"""
+from __future__ import annotations
+
+import numpy as np
+
+from . import ad
+from .ad import where
+from .layout import Grid2D
+
+TWO_PI = 2.0 * np.pi
+
+# the four faces of a cell as (kind, a, b): "r" = rho-face between rows a and a+1 of column
+# b, "p" = phi-face between columns b and b+1 of row a; with the sign of the cell's outward
+# orientation.  The rho-face (r, 0, 0) of the outer row is the edge; (r, -1, 0) of row 0 is
+# the degenerate face rho = 0.
+OUTER = ("r", 0, 0)
+INNER = ("r", -1, 0)
+EAST = ("p", 0, 0)      # towards phi_{j+1}
+WEST = ("p", 0, -1)
+FACES = ((OUTER, 1.0), (INNER, -1.0), (EAST, 1.0), (WEST, -1.0))
+
+
+class PolarGrid:
+    """The (Nr, Nphi) cell-centred grid of the unit disc and natural-order geometry."""
+
+    def __init__(self, Nr, Nphi):
+        Nr, Nphi = int(Nr), int(Nphi)
+        if Nr < 3 or Nphi < 6:
+            raise ValueError(f"the polar grid needs Nr >= 3 and Nphi >= 6 (got {Nr} x {Nphi})")
+        self.Nr, self.Nphi = Nr, Nphi
+        self.drho = 1.0 / Nr
+        self.dphi = TWO_PI / Nphi
+        self.rho = (np.arange(Nr) + 0.5) * self.drho
+        self.phi = (np.arange(Nphi) + 0.5) * self.dphi
+        self.shape = (Nr, Nphi)
+
+    def grid(self):
+        return Grid2D(shape=self.shape, periodic=(False, True), stencil_width=2)
+
+    # ------------------------------------------------- natural-order geometry ----
+    # S: array (Nphi,) of the edge unknown; fields: arrays (Nr, Nphi)
+    @staticmethod
+    def radius(S):
+        return np.sqrt(2.0 * np.asarray(S, dtype=float))
+
+    def cell_areas(self, S):
+        """A_ij = 2 rho_i drho dphi S_j (sectors), shape (Nr, Nphi)."""
+        return 2.0 * self.rho[:, None] * self.drho * self.dphi * np.asarray(S)[None, :]
+
+    def area(self, S):
+        """Area of the discrete domain: sum_j S_j dphi (= sum of the cell areas)."""
+        return float(np.sum(S) * self.dphi)
+
+    def centres(self, S):
+        """Cell centres x_ij = rho_i R_j (cos phi_j, sin phi_j) relative to the frame origin."""
+        R = self.radius(S)
+        r = self.rho[:, None] * R[None, :]
+        return r * np.cos(self.phi)[None, :], r * np.sin(self.phi)[None, :]
+
+    def moment(self, S):
+        """First moment int (x - X_c) dA of the discrete domain (exact for the sectors):
+        sum_j (R_j^3/3) 2 sin(dphi/2) (cos phi_j, sin phi_j)."""
+        R = self.radius(S)
+        w = R**3 / 3.0 * 2.0 * np.sin(0.5 * self.dphi)
+        return float(np.sum(w * np.cos(self.phi))), float(np.sum(w * np.sin(self.phi)))
+
+    def vertices(self, S):
+        """Edge polygon vertices X_{j+1/2} = R_{j+1/2} e_r(phi_{j+1/2}) (Nphi, 2)."""
+        R = self.radius(S)
+        Rh = 0.5 * (R + np.roll(R, -1))
+        ph = self.phi + 0.5 * self.dphi
+        return np.stack([Rh * np.cos(ph), Rh * np.sin(ph)], axis=1)
+
+    def edge_normals(self, S):
+        """Length-weighted outward normals N_j = (Delta y, -Delta x) of the edge polygon."""
+        X = self.vertices(S)
+        d = X - np.roll(X, 1, axis=0)
+        return np.stack([d[:, 1], -d[:, 0]], axis=1)
+
+    def edge_points(self, S):
+        """Edge points R_j e_r(phi_j) (Nphi, 2), relative to the frame origin."""
+        R = self.radius(S)
+        return np.stack([R * np.cos(self.phi), R * np.sin(self.phi)], axis=1)
+
+    def derivatives(self, S):
+        """R, R' and R'' at the column centres (centred differences)."""
+        R = self.radius(S)
+        Rp, Rm = np.roll(R, -1), np.roll(R, 1)
+        return R, (Rp - Rm) / (2.0 * self.dphi), (Rp - 2.0 * R + Rm) / self.dphi**2
+
+    def curvature(self, S):
+        """kappa = (R^2 + 2R'^2 - R R'')/(R^2 + R'^2)^{3/2} at the column centres."""
+        R, d1, d2 = self.derivatives(S)
+        return (R * R + 2.0 * d1 * d1 - R * d2) / (R * R + d1 * d1) ** 1.5
+
+    def cos_alpha(self, S):
+        """Star-shape monitor cos(alpha) = R/sqrt(R^2 + R'^2) (1 on a circle; the map
+        degenerates as it approaches 0)."""
+        R, d1, _ = self.derivatives(S)
+        return R / np.sqrt(R * R + d1 * d1)
+
+    def integral(self, S, c):
+        """sum_ij A_ij c_ij."""
+        return float(np.sum(self.cell_areas(S) * c))
+
+    def S_of_R(self, Rfun):
+        """S_j = R(phi_j)^2/2 for a radius function R(phi)."""
+        return 0.5 * np.asarray(Rfun(self.phi), dtype=float) ** 2
+
+
+class Stencil:
+    """Geometry and face operators of the polar map over the owned points of one residual
+    evaluation (``U`` a state of ``petsccell.layout``: ``U.C(name, (di, dj))``,
+    ``U.index``).  Geometric quantities are computed once per offset and cached.
+
+    A cell quantity is passed as a callable ``c(di, dj)`` (see ``field``, ``derived``);
+    an edge (boundary) value as a callable ``cb(dj)`` giving it on the edge face of column
+    j + dj (used on the outer row only)."""
+
+    def __init__(self, pg, U, Ud=None, S="S"):
+        self.pg, self.U, self.Ud, self.Sname = pg, U, Ud, S
+        I, J = U.index
+        self.I, self.J = I, J
+        self.pole = I == 0
+        self.edge = I == pg.Nr - 1
+        self.interior_rows = ~self.edge
+        self.rho0 = (I + 0.5) * pg.drho
+        self.phi0 = (J + 0.5) * pg.dphi
+        self._cache = {}
+
+    # ------------------------------------------------------------- accessors ----
+    def field(self, name, state=None):
+        st = self.U if state is None else state
+        return lambda di, dj: st.C(name, (di, dj))
+
+    def derived(self, fn, key):
+        """A cached cell quantity fn(di, dj) (e.g. a coefficient built from fields)."""
+        def c(di, dj):
+            k = ("derived", key, di, dj)
+            v = self._cache.get(k)
+            if v is None:
+                v = fn(di, dj)
+                self._cache[k] = v
+            return v
+        return c
+
+    def _memo(self, key, fn):
+        v = self._cache.get(key)
+        if v is None:
+            v = fn()
+            self._cache[key] = v
+        return v
+
+    # ------------------------------------------------------------- geometry ----
+    def trig(self, h):
+        """(cos, sin) of phi_j + h dphi (h a multiple of 1/2)."""
+        return self._memo(("trig", h), lambda: (np.cos(self.phi0 + h * self.pg.dphi),
+                                                np.sin(self.phi0 + h * self.pg.dphi)))
+
+    def S(self, b=0):
+        return self.U.C(self.Sname, (0, b))
+
+    def Sdot(self, b=0):
+        return self.Ud.C(self.Sname, (0, b))
+
+    def R(self, b=0):
+        return self._memo(("R", b), lambda: ad.sqrt(2.0 * self.S(b)))
+
+    def Rh(self, b):
+        """R at the vertex phi_{j+b+1/2}: (R_b + R_{b+1})/2."""
+        return self._memo(("Rh", b), lambda: 0.5 * (self.R(b) + self.R(b + 1)))
+
+    def vert(self, b):
+        """Edge polygon vertex X_{j+b+1/2}."""
+        def f():
+            c, s = self.trig(b + 0.5)
+            return self.Rh(b) * c, self.Rh(b) * s
+        return self._memo(("vert", b), f)
+
+    def N(self, b=0):
+        """Length-weighted outward normal of column b's edge face (polygon), (Delta y, -Delta x)."""
+        def f():
+            x1, y1 = self.vert(b)
+            x0, y0 = self.vert(b - 1)
+            return y1 - y0, x0 - x1
+        return self._memo(("N", b), f)
+
+    def s(self, b=0):
+        """s = R'/R at the column centre."""
+        return self._memo(("s", b), lambda: (self.R(b + 1) - self.R(b - 1)) / (2.0 * self.pg.dphi * self.R(b)))
+
+    def sh(self, b):
+        """s = R'/R at the phi-face j + b + 1/2."""
+        return self._memo(("sh", b), lambda: (self.R(b + 1) - self.R(b)) / (self.pg.dphi * self.Rh(b)))
+
+    def area(self):
+        """Cell area A_ij = 2 rho_i drho dphi S_j."""
+        return self._memo("area", lambda: (2.0 * self.pg.drho * self.pg.dphi) * self.rho0 * self.S(0))
+
+    def area_dot(self):
+        return (2.0 * self.pg.drho * self.pg.dphi) * self.rho0 * self.Sdot(0)
+
+    def dR(self, b=0):
+        """R' and R'' at column b (centred)."""
+        def f():
+            dp = self.pg.dphi
+            Rp, R0, Rm = self.R(b + 1), self.R(b), self.R(b - 1)
+            return (Rp - Rm) / (2.0 * dp), (Rp - 2.0 * R0 + Rm) / dp**2
+        return self._memo(("dR", b), f)
+
+    def curvature(self, b=0):
+        """Edge curvature at column b (|b| <= 1)."""
+        def f():
+            R = self.R(b)
+            d1, d2 = self.dR(b)
+            q = R * R + d1 * d1
+            return (q + d1 * d1 - R * d2) / (q * ad.sqrt(q))
+        return self._memo(("kappa", b), f)
+
+    def tangent(self, b=0):
+        """Unit tangent (counter-clockwise) of the edge at column b."""
+        def f():
+            R = self.R(b)
+            d1, _ = self.dR(b)
+            c, s = self.trig(b)
+            inv = 1.0 / ad.sqrt(R * R + d1 * d1)
+            return (d1 * c - R * s) * inv, (d1 * s + R * c) * inv
+        return self._memo(("tan", b), f)
+
+    def curvature_force(self):
+        """-(kappa nu) |dx| over column 0's edge face, as the difference of unit tangents
+        (t_{j+1} - t_{j-1})/2: sums to zero exactly over the edge."""
+        tx1, ty1 = self.tangent(1)
+        tx0, ty0 = self.tangent(-1)
+        return 0.5 * (tx1 - tx0), 0.5 * (ty1 - ty0)
+
+    def cos_alpha(self, b=0):
+        R = self.R(b)
+        d1, _ = self.dR(b)
+        return R / ad.sqrt(R * R + d1 * d1)
+
+    # -------------------------------------------------------- face metrics ----
+    def metric(self, face):
+        """(rho_f, grad rho, grad phi, normal) of a face; vectors as (x, y) pairs."""
+        def f():
+            kind, a, b = face
+            pg = self.pg
+            if kind == "r":
+                rho_f = self.rho0 + (a + 0.5) * pg.drho
+                R, s = self.R(b), self.s(b)
+                c, sn = self.trig(b)
+                Nx, Ny = self.N(b)
+                n = (rho_f * Nx, rho_f * Ny)
+            else:
+                rho_f = self.rho0 + a * pg.drho
+                R, s = self.Rh(b), self.sh(b)
+                c, sn = self.trig(b + 0.5)
+                n = (pg.drho * self.Rh(b) * (-sn), pg.drho * self.Rh(b) * c)
+            inv = 1.0 / R
+            gr = ((c + s * sn) * inv, (sn - s * c) * inv)          # (e_r - s e_phi)/R
+            rs = np.where(rho_f > 0.0, rho_f, 1.0)                 # rho = 0 only on the pole face
+            ip = inv / rs
+            gp = (-sn * ip, c * ip)                                 # e_phi/(rho R)
+            return rho_f, gr, gp, n
+        return self._memo(("metric", face), f)
+
+    def normal(self, face):
+        return self.metric(face)[3]
+
+    def mesh_flux(self, face):
+        """Volume swept by the moving mesh through a face per unit time: rho_f^2 S_b' dphi
+        through rho-faces, 0 through phi-faces (radial segments move radially)."""
+        kind, a, b = face
+        if kind != "r":
+            return 0.0
+        return self._memo(("mesh", face), lambda: (self.metric(face)[0] ** 2 * self.pg.dphi) * self.Sdot(b))
+
+    # ---------------------------------------------------------- face values ----
+    def extrapolated(self, c):
+        """Quadratic extrapolation of a cell quantity to the edge: cb(dj)."""
+        return lambda dj: (15.0 * c(0, dj) - 10.0 * c(-1, dj) + 3.0 * c(-2, dj)) / 8.0
+
+    def neighbours(self, c, face):
+        """(c on the cell behind the face, c on the cell in front), w.r.t. its normal."""
+        kind, a, b = face
+        if kind == "r":
+            return c(a, b), c(a + 1, b)
+        return c(a, b), c(a, b + 1)
+
+    def face_value(self, c, face, cb=None):
+        """Face value: mean of the two cells; on the edge face the boundary value cb (default:
+        the extrapolation)."""
+        kind, a, b = face
+        if kind == "r":
+            v = 0.5 * (c(a, b) + c(a + 1, b))
+            if a == 0:
+                cb = cb or self.extrapolated(c)
+                v = where(self.edge, cb(b), v)
+            return v
+        return 0.5 * (c(a, b) + c(a, b + 1))
+
+    def grad(self, c, face, cb=None):
+        """Cartesian gradient (gx, gy) of a cell quantity at a face (see the module header);
+        cb: boundary values for the edge face and the phi-faces of the outer row."""
+        kind, a, b = face
+        pg = self.pg
+        dr, dp = pg.drho, pg.dphi
+        if kind == "r":
+            cr = (c(a + 1, b) - c(a, b)) / dr
+            cp = (c(a, b + 1) - c(a, b - 1) + c(a + 1, b + 1) - c(a + 1, b - 1)) / (4.0 * dp)
+            if a == 0:   # the outer row's rho-face is the edge
+                cb = cb or self.extrapolated(c)
+                cr = where(self.edge, (8.0 * cb(b) - 9.0 * c(0, b) + c(-1, b)) / (3.0 * dr), cr)
+                cp = where(self.edge, (cb(b + 1) - cb(b - 1)) / (2.0 * dp), cp)
+        else:
+            assert a == 0, "phi-faces of the own row only"
+            cp = (c(0, b + 1) - c(0, b)) / dp
+            cb = cb or self.extrapolated(c)
+
+            def drho(col):
+                centred = (c(1, col) - c(-1, col)) / (2.0 * dr)
+                first = (-3.0 * c(0, col) + 4.0 * c(1, col) - c(2, col)) / (2.0 * dr)
+                last = (4.0 * cb(col) - 3.0 * c(0, col) - c(-1, col)) / (3.0 * dr)
+                return where(self.pole, first, where(self.edge, last, centred))
+            cr = 0.5 * (drho(b) + drho(b + 1))
+        _, gr, gp, _ = self.metric(face)
+        return cr * gr[0] + cp * gp[0], cr * gr[1] + cp * gp[1]
+
+    def grad_normal(self, c, face, cb=None):
+        """(grad c) . n over the face (n length-weighted)."""
+        gx, gy = self.grad(c, face, cb)
+        nx, ny = self.normal(face)
+        return gx * nx + gy * ny
+
+    # ------------------------------------------------------------- operators ----
+    def face_sum(self, flux, edge=None):
+        """sum over the cell's faces of the outward fluxes, given flux(face) for the face
+        orientation (outer, east = +); the degenerate face rho = 0 carries none; ``edge``
+        replaces the outer face's flux on the outer row."""
+        fo = flux(OUTER)
+        if edge is not None:
+            fo = where(self.edge, edge, fo)
+        fi = where(self.pole, 0.0, flux(INNER))
+        return fo - fi + flux(EAST) - flux(WEST)
+
+    def diffusion(self, c, k=None, cb=None, kb=None, edge=None):
+        """sum over faces of k grad c . n (the finite-volume div(k grad c) times the area).
+        k: cell coefficient (callable; face value = mean, kb on the edge) or None (k = 1);
+        cb: boundary values of c (Dirichlet data) for the edge face; ``edge``: the outer
+        face's flux given instead (e.g. a Neumann flux)."""
+        def flux(face):
+            q = self.grad_normal(c, face, cb)
+            if k is not None:
+                q = self.face_value(k, face, kb) * q
+            return q
+        return self.face_sum(flux, edge)
+
+    def divergence(self, vx, vy, vb=None, edge=None):
+        """sum over faces of v . n (vx, vy cell callables; vb = (vbx, vby) edge values)."""
+        def flux(face):
+            nx, ny = self.normal(face)
+            cbx = vb[0] if vb is not None else None
+            cby = vb[1] if vb is not None else None
+            return self.face_value(vx, face, cbx) * nx + self.face_value(vy, face, cby) * ny
+        return self.face_sum(flux, edge)
+
+    def transport(self, c, wflux, cout=0.0, eps=0.0):
+        """sum over faces of the upwind flux of c with the face volume fluxes wflux(face)
+        (outward, relative to the moving mesh); on the edge face the outside value ``cout``
+        enters where the flux is inward (zero inflow for cout = 0)."""
+        def flux(face):
+            cl, cr = self.neighbours(c, face)
+            if face == OUTER:
+                cr = where(self.edge, cout, cr)
+            return ad.upwind_flux(wflux(face), cl, cr, eps)
+        return self.face_sum(flux)
+
+    def rel_flux(self, ux, uy, face, ub=None):
+        """Volume flux of a velocity field (u - mesh velocity) through a face: u_f . n -
+        rho_f^2 S' dphi (u in the frame of the map origin)."""
+        nx, ny = self.normal(face)
+        ubx = ub[0] if ub is not None else None
+        uby = ub[1] if ub is not None else None
+        q = self.face_value(ux, face, ubx) * nx + self.face_value(uy, face, uby) * ny
+        return q - self.mesh_flux(face)
+
+    def frame_flux(self, Vx, Vy, face):
+        """Volume flux V . n of the (uniform) frame velocity through a face."""
+        nx, ny = self.normal(face)
+        return Vx * nx + Vy * ny
+
+    def viscous_traction(self, vx, vy, eta, face, sym="half", vb=None):
+        """eta_f E(v) n over a face, E = (grad v + grad v^T)/2 (sym 'half') or grad v +
+        grad v^T ('full'); eta a cell callable (face mean)."""
+        cbx = vb[0] if vb is not None else None
+        cby = vb[1] if vb is not None else None
+        ax, ay = self.grad(vx, face, cbx)      # grad v_x
+        bx, by = self.grad(vy, face, cby)      # grad v_y
+        nx, ny = self.normal(face)
+        f = 0.5 if sym == "half" else 1.0
+        off = ay + bx                          # d v_x/dy + d v_y/dx
+        e = self.face_value(eta, face)
+        tx = (2.0 * f) * ax * nx + f * off * ny
+        ty = f * off * nx + (2.0 * f) * by * ny
+        return e * tx, e * ty
+
+    def stress_divergence(self, vx, vy, eta, q, sym="half", edge=None):
+        """sum over faces of (eta E(v) + q I) n: the finite-volume div(eta E(v)) + grad q
+        times the area.  q: cell callable (scalar stress, face mean); ``edge`` = (tx, ty):
+        the total traction on the edge face (replaces the outer face's)."""
+        cache = {}
+
+        def both(face):
+            if face not in cache:
+                tx, ty = self.viscous_traction(vx, vy, eta, face, sym)
+                qf = self.face_value(q, face)
+                nx, ny = self.normal(face)
+                cache[face] = (tx + qf * nx, ty + qf * ny)
+            return cache[face]
+        ex = edge[0] if edge is not None else None
+        ey = edge[1] if edge is not None else None
+        fx = self.face_sum(lambda f: both(f)[0], ex)
+        fy = self.face_sum(lambda f: both(f)[1], ey)
+        return fx, fy
