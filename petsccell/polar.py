@@ -32,8 +32,8 @@ through the rho-faces satisfy the geometric conservation law exactly:
     d/dt A_ij = (rho_{i+1/2}^2 - rho_{i-1/2}^2) S_j' dphi.
 
 Gradients at faces (Cartesian, from the chain rule grad c = c_rho grad rho + c_phi grad phi):
-  rho-face (i+1/2, j): c_rho = (c_{i+1} - c_i)/drho, c_phi = mean of the two cells' centred
-  phi differences; phi-face (i, j+1/2): c_phi = (c_{j+1} - c_j)/dphi, c_rho = mean of the
+  rho-face (i+1/2, j): c_rho = (c_{i+1} - c_i)/drho, c_phi/rho = mean of the two cells'
+  centred phi differences over their rho (second order up to the pole); phi-face (i, j+1/2): c_phi = (c_{j+1} - c_j)/dphi, c_rho = mean of the
   two columns' rho differences (centred; one-sided second order at i = 0 and i = Nr - 1).
   At the edge face (rho = 1) with a boundary value c_b: c_rho = (8 c_b - 9 c_{N-1} + c_{N-2})
   /(3 drho), c_phi from c_b of the neighbouring columns; without a boundary value, c_b is
@@ -351,7 +351,13 @@ class Stencil:
         dr, dp = pg.drho, pg.dphi
         if kind == "r":
             cr = (c(a + 1, b) - c(a, b)) / dr
-            cp = (c(a, b + 1) - c(a, b - 1) + c(a + 1, b + 1) - c(a + 1, b - 1)) / (4.0 * dp)
+            # c_phi/rho averaged over the two cells (exact for c_phi ~ rho g + rho^2 h: keeps
+            # the gradient second order next to the pole), times rho_f
+            r0 = self.rho0 + a * dr
+            rf = r0 + 0.5 * dr
+            w0 = np.where(r0 > 0.0, rf / np.where(r0 > 0.0, r0, 1.0), 0.0)
+            w1 = rf / (r0 + dr)
+            cp = (w0 * (c(a, b + 1) - c(a, b - 1)) + w1 * (c(a + 1, b + 1) - c(a + 1, b - 1))) / (4.0 * dp)
             if a == 0:   # the outer row's rho-face is the edge
                 cb = cb or self.extrapolated(c)
                 cr = where(self.edge, (8.0 * cb(b) - 9.0 * c(0, b) + c(-1, b)) / (3.0 * dr), cr)
