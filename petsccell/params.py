@@ -247,6 +247,52 @@ PARAMS = [
           group="continuation"),
     Param("cont_out", "", "", "output stem (default runs/cont_<param>)", kind="str", group="continuation"),
 ]
+# --- 2-D cell --- (issue 10: petsccell/cell2d.py, docs/cell2d.md); one contiguous block
+READINGS += [
+    Reading("edge_tension",
+            {"constant": "tau_Gamma as a constant boundary pressure, no in-plane curvature (Sec. 3, 4.1)",
+             "laplace": "boundary pressure tau_Gamma (1 + h_tip kappa) (a Laplace pressure of the tip)"},
+            "laplace", "eqs. (ExtPressure_a/_s), Sec. 4.1 item 1",
+            "membrane tension at the 2-D edge", printed="constant", models=("cell2d",)),
+    Reading("rate_sym",
+            {"half": "E = (grad v + grad v^T)/2 (1-D limit: mu theta v_x, as in the 1-D models)",
+             "full": "E = grad v + grad v^T"},
+            "half", "eq. (Stokes): the symmetrized rate (see Kuusela & Alt 2009, not available)",
+            "symmetrized rate in the 2-D Stokes equation", printed="half", models=("cell2d",)),
+    Reading("disruption",
+            {"none": "no threshold: every edge point may detach (complementarity V >= 0 vs Dirichlet_p)",
+             "constant": "the edge detaches where the normal network tension exceeds -cell_disrupt_T",
+             "aB": "threshold -cell_disrupt_T a^B/A with a^B = A a/(K_B + a) (Sec. 4.1 item 3)"},
+            "aB", "Sec. 4.1 item 3", "network disruption threshold at the 2-D edge", printed="aB",
+            models=("cell2d",)),
+    Reading("kappa_Gamma",
+            {"table": "kappa_Gamma = -cell_kappa_Gamma (table: 0.5) in eqs. (ExtPressure_a/_s)",
+             "zero": "kappa_Gamma = 0: the tension acts on both phases alike (P_a = P_s = tau_Gamma)"},
+            "table", "eqs. (ExtPressure_a/_s), tab:parameter", "share of the membrane tension on the cytosol",
+            printed="table", models=("cell2d",)),
+]
+READING_BY_NAME.update({r.name: r for r in READINGS})
+PARAMS += [
+    Param("R_cell", 6.0, "um", "initial radius of the 2-D cell (a circle)", bounds="pos"),
+    Param("tau_Gamma", 0.05, "Pa", "membrane tension at the 2-D edge (a boundary pressure)"),
+    Param("h_tip", 0.2, "um", "lamellar tip height: Laplace pressure tau_Gamma h_tip kappa (-cell_edge_tension laplace)"),
+    Param("disrupt_T", 0.05, "Pa", "network disruption threshold at the 2-D edge (-cell_disruption)"),
+    Param("K_B", 50.0, "uM", "half-saturation of tip-bound actin a^B = A a/(K_B + a) (2-D threshold)", bounds="pos"),
+    Param("Nr", 32, "", "2-D grid: radial cells", kind="int", bounds="int>=4", group="numerics"),
+    Param("Nphi", 64, "", "2-D grid: angular cells", kind="int", bounds="int>=8", group="numerics"),
+    Param("theta_floor", 1e-3, "1", "floor of theta in the Darcy coefficient (1 - theta)/(varphi theta) (2-D)",
+          bounds="pos", group="numerics"),
+    Param("frame_relax", 1.0, "1/min", "drift correction of the frame's centroid condition (2-D)",
+          group="numerics"),
+    Param("starshape_min", 0.2, "1", "stop when min cos(alpha) = R/sqrt(R^2 + R'^2) falls below (2-D)",
+          bounds="unit_open", group="run"),
+    Param("noise_amp", 1e-3, "1", "relative amplitude of the polymerization-rate noise (2-D)", group="run"),
+    Param("noise_dt", 0.5, "min", "time between independent noise fields (linear in between; 2-D)",
+          bounds="pos", group="run"),
+    Param("seed", 0, "", "seed of the polymerization noise (identical on any number of ranks; 2-D)",
+          kind="int", bounds="nonneg", group="run"),
+]
+# --- end 2-D cell ---
 PARAM_BY_NAME = {p.name: p for p in PARAMS}
 
 # reading options are spelled -cell_<name>; a reading that shares its name with a parameter
