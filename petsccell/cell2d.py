@@ -722,3 +722,23 @@ def mode_rates(A, B, sigma=1.0, tiny=1e-10):
     Y = Y[:, keep]
     o = np.argsort(-lam.real)
     return lam[o], Y[:, o]
+
+
+def edge_rate(model, A, B, labels):
+    """Quasi-static growth rate of an edge mode: in the mode block (A, B) of
+    ``ArrayDAE.mode_matrices``, the edge unknown S of the outer row is set to 1, the
+    differential fields other than S are held (frozen bulk), the algebraic unknowns (flow,
+    edge pressure, copies of S, frame) follow from their rows, and the rate is
+    lambda = -(A y)_e/(B y)_e on the edge row e.  For Hele-Shaw it is the exact decay rate;
+    for the cell it isolates the edge's own restoring (or driving) rate from the bulk."""
+    kinds = {f.name: f.kind for f in model.FIELDS}
+    Nr = model.grid().shape[0]
+    keep = [k for k, (i, nm) in enumerate(labels)
+            if nm == "S" or nm == "V" or kinds.get(nm) == "algebraic"]
+    e = next(k for k, (i, nm) in enumerate(labels) if nm == "S" and i == Nr - 1)
+    others = [k for k in keep if k != e]
+    Aoo = A[np.ix_(others, others)]
+    y = np.zeros(A.shape[0], dtype=complex)
+    y[e] = 1.0
+    y[others] = np.linalg.solve(Aoo, -A[others, e])
+    return complex(-(A[e] @ y) / (B[e] @ y))

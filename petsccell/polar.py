@@ -271,12 +271,30 @@ class Stencil:
             return (d1 * c - R * s) * inv, (d1 * s + R * c) * inv
         return self._memo(("tan", b), f)
 
+    def edge_point(self, b=0):
+        """Edge point R_b e_r(phi_b) of column b."""
+        def f():
+            c, sn = self.trig(b)
+            return self.R(b) * c, self.R(b) * sn
+        return self._memo(("P", b), f)
+
+    def chord_tangent(self, b):
+        """Unit tangent of the chord from edge point b to edge point b + 1."""
+        def f():
+            x0, y0 = self.edge_point(b)
+            x1, y1 = self.edge_point(b + 1)
+            dx, dy = x1 - x0, y1 - y0
+            inv = 1.0 / ad.sqrt(dx * dx + dy * dy)
+            return dx * inv, dy * inv
+        return self._memo(("chord", b), f)
+
     def curvature_force(self):
-        """-(kappa nu) |dx| over column 0's edge face, as the difference of unit tangents
-        (t_{j+1} - t_{j-1})/2: sums to zero exactly over the edge."""
-        tx1, ty1 = self.tangent(1)
-        tx0, ty0 = self.tangent(-1)
-        return 0.5 * (tx1 - tx0), 0.5 * (ty1 - ty0)
+        """-(kappa nu) |dx| over column 0's edge face as the difference of the unit chord
+        tangents t_{j+1/2} - t_{j-1/2} (chords between neighbouring edge points): compact
+        (it sees the two-grid mode phi_j -> (-1)^j) and it sums to zero exactly over the edge."""
+        tx1, ty1 = self.chord_tangent(0)
+        tx0, ty0 = self.chord_tangent(-1)
+        return tx1 - tx0, ty1 - ty0
 
     def cos_alpha(self, b=0):
         R = self.R(b)

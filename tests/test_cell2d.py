@@ -3,7 +3,9 @@ evaluated over natural-order arrays (ArrayState / ArrayDAE: no DMDA)."""
 import numpy as np
 import pytest
 
-from petsccell.cell2d import ArrayDAE, HeleShaw, mode_rates
+from petsccell import laws, params
+from petsccell.cell2d import ArrayDAE, Cell2D, HeleShaw, edge_rate, mode_rates
+from petsccell.polar import OUTER, Stencil
 
 
 def rel_frob(A, D):
@@ -92,3 +94,271 @@ def test_hele_shaw_bdf_area_centroid():
     assert max(stats["newton"]) <= 4
     f, _ = A.unpack(x)
     assert amp(f["S"][-1]) < 0.6 * amp(f0["S"][-1])
+
+
+def test_hele_shaw_edge_rate_equals_eigenvalue():
+    """The quasi-static edge rate (frozen bulk, algebraic unknowns solved) of Hele-Shaw is
+    its (only) eigenvalue: the diagnostic used for the cell's edge-mode table."""
+    m = HeleShaw(12, 48, gamma=1.0, R0=1.0)
+    A = ArrayDAE(m)
+    f, g = m.initial_fields()
+    x = A.consistent(0.0, A.pack(f, g))
+    for n in (2, 3, 5):
+        Am, Bm, lab = A.mode_matrices(0.0, x, n)
+        lam, _ = mode_rates(Am, Bm)
+        assert abs(edge_rate(m, Am, Bm, lab) - lam[0]) < 1e-10 * abs(lam[0])
+
+
+# ============================================================================ Cell2D ====
+def cell(values=None, readings=None):
+    P = params.build(dict({"Nr": 6, "Nphi": 10, "noise_amp": 0.0, "perturb_sym": 0.2}, **(values or {})),
+                     readings)
+    return Cell2D(P)
+
+
+def random_cell_state(m, A, rng, vamp=0.05):
+    """Fields around the homogeneous state: theta, integrins +-30 %, random velocities, an
+    edge of mode 3 with copies slightly off, p, p_b perturbed, a nonzero frame velocity."""
+    f, g = m.initial_fields()
+    ph = m.pg.phi
+    for k in f:
+        if k in ("v_x", "v_y"):
+            f[k] = vamp * rng.normal(size=f[k].shape)
+        elif k == "S":
+            f[k] = f[k] * (1 + 0.05 * np.cos(3 * ph)[None, :]) * (1 + 1e-3 * rng.normal(size=f[k].shape))
+        elif k in ("p", "pb"):
+            f[k] = f[k] + 0.01 * rng.normal(size=f[k].shape)
+        else:
+            f[k] = f[k] * (1 + 0.3 * rng.uniform(-1, 1, f[k].shape))
+    return A.pack(f, {"V_x": 0.02, "V_y": -0.03})
+
+
+@pytest.mark.parametrize("values,readings,grid,vamp", [
+    ({"noise_amp": 1e-2}, {}, (6, 10), 0.05),
+    ({}, {"edge_tension": "constant", "disruption": "none", "rate_sym": "full", "kappa_Gamma": "zero"},
+     (5, 8), 0.05),
+    ({}, {"disruption": "constant", "bell_force": "traction"}, (5, 8), 2e-4),
+])
+def test_cell2d_jacobian_exact(values, readings, grid, vamp):
+    """Exact Jacobian (Duals) against central differences of the residual, every row type
+    (transport, Stokes, Laplace, edge complementarity, NormalFlow, copies) and the frame
+    rows and columns, for several readings."""
+    m = cell(dict(values, Nr=grid[0], Nphi=grid[1]), readings)
+    A = ArrayDAE(m)
+    rng = np.random.default_rng(0)
+    x = random_cell_state(m, A, rng, vamp)
+    xd = 0.01 * rng.normal(size=A.n)
+    J = A.jacobian_dense(0.3, x, xd, 2.0)
+    D = A.fd_jacobian(0.3, x, xd, 2.0, h=1e-6)
+    assert rel_frob(J, D) < 1e-6
+    Nr, Nphi = grid
+    for name in A.fnames:
+        rows = [A.index(i, j, name) for i in range(Nr) for j in range(Nphi)]
+        assert rel_frob(J[rows], D[rows]) < 1e-6, name
+    edge = [A.index(Nr - 1, j, nm) for j in range(Nphi) for nm in ("S", "pb")]
+    assert rel_frob(J[edge], D[edge]) < 1e-6
+    assert rel_frob(J[A.nda:], D[A.nda:]) < 1e-6
+    assert rel_frob(J[:, A.nda:], D[:, A.nda:]) < 1e-6
+
+
+def test_cell2d_balance_laws_exact():
+    """At any state and any U' (copies of S consistent): the F-actin rows summed with the
+    cell areas give d/dt int theta - int R~ + the edge flux of theta (interior fluxes
+    cancel, the geometric conservation law holds); the four integrin rows give d/dt (total)
+    + edge fluxes (the kinetics sum to zero)."""
+    m = cell({"Nr": 7, "Nphi": 12, "noise_amp": 1e-2})
+    A = ArrayDAE(m)
+    rng = np.random.default_rng(4)
+    x = random_cell_state(m, A, rng)
+    f, g = A.unpack(x)
+    f["S"] = np.broadcast_to(f["S"][-1], f["S"].shape).copy()
+    x = A.pack(f, g)
+    fd = {k: rng.normal(size=v.shape) * m.sc[k] for k, v in f.items()}
+    fd["S"] = np.broadcast_to(fd["S"][-1], fd["S"].shape).copy()
+    xd = A.pack(fd, {"V_x": 0.0, "V_y": 0.0})
+    t = 0.7
+    rows, _ = A.rows(t, x, xd)
+    U, Ud = A.states(x, xd)
+    st = Stencil(m.pg, U, Ud)
+    Aw, Ad = st.area(), st.area_dot()
+    # edge volume flux through the outer face (relative to the moving edge), from the
+    # extrapolated network velocity, the frame velocity and S'
+    Nx, Ny = st.N(0)
+    vb = lambda c: (15 * c[-1] - 10 * c[-2] + 3 * c[-3]) / 8
+    Nx, Ny = Nx[-1], Ny[-1]
+    Sd = fd["S"][-1]
+    Vn = g["V_x"] * Nx + g["V_y"] * Ny
+    w_v = vb(f["v_x"]) * Nx + vb(f["v_y"]) * Ny - Vn - Sd * m.pg.dphi
+    w_s = -Vn - Sd * m.pg.dphi
+    w_a = m.P.kappa * (w_v + Vn + Sd * m.pg.dphi) - Vn - Sd * m.pg.dphi
+    up = lambda w, cin, cout: np.where(w > 0, w * cin, w * cout)
+    eta = m.noise(t)
+    R, _ = laws.assembly(f["theta"], m.P)
+    R = R + eta * (R + m.P.r * f["theta"])
+    lhs = np.sum(Aw * m.sc["theta"] * rows["theta"])
+    rhs = np.sum(Aw * fd["theta"] + Ad * f["theta"]) - np.sum(Aw * R) + np.sum(up(w_v, f["theta"][-1], 0.0))
+    assert abs(lhs - rhs) < 1e-11 * np.sum(np.abs(Aw * fd["theta"]))
+    names = ("c_f", "c_a", "c_s", "c_sa")
+    lhs = sum(np.sum(Aw * m.sc[k] * rows[k]) for k in names)
+    qf = st.grad_normal(st.field("c_f"), OUTER, lambda dj: m.P.c_f0)[-1]      # grad c_f . N at the edge
+    edge = (up(w_s, f["c_f"][-1], m.P.c_f0) - m.P.D_f * qf + up(w_a, f["c_a"][-1], 0.0)
+            + up(w_s, f["c_s"][-1], 0.0) + up(w_s, f["c_sa"][-1], 0.0))
+    rhs = sum(np.sum(Aw * fd[k] + Ad * f[k]) for k in names) + np.sum(edge)
+    assert abs(lhs - rhs) < 1e-11 * sum(np.sum(np.abs(Aw * fd[k])) for k in names)
+
+
+def test_cell2d_area_centroid_totals_under_bdf():
+    """BDF2 steps with noise on a deformed start whose centroid is off the frame origin: the
+    area is constant to round-off (a linear invariant), the frame pulls the centroid to the
+    origin at the rate -cell_frame_relax (here 1/min: |c(t)| = |c(0)| e^{-t}), the copies of
+    S stay equal, V_in >= 0, and the force balance (ZeroForce) closes to round-off."""
+    m = cell({"Nr": 8, "Nphi": 16, "noise_amp": 1e-2})
+    A = ArrayDAE(m)
+    f, g = m.initial_fields()
+    f["S"] = f["S"] * (1 + 0.1 * np.cos(2 * m.pg.phi) + 0.05 * np.sin(3 * m.pg.phi))[None, :]
+    x = A.consistent(0.0, A.pack(f, g))
+    f0, g0 = A.unpack(x)
+    o0 = m.observables(f0, g0)
+    c0 = np.hypot(o0["centroid_x"], o0["centroid_y"])
+    assert c0 > 1e-3
+    seen = []
+    A.bdf(0.0, x, 0.2, 5, order=2, callback=lambda t, x: seen.append((t, A.unpack(x))))
+    for t, (f, g) in seen:
+        o = m.observables(f, g)
+        assert abs(o["area"] - o0["area"]) < 1e-13 * o0["area"]
+        c = np.hypot(o["centroid_x"], o["centroid_y"])
+        assert abs(c / c0 - np.exp(-t)) < 0.02
+        assert np.abs(f["S"] - f["S"][-1]).max() < 1e-12 * f["S"].max()
+        e = m.edge_diagnostics(f, g)
+        assert e["V_in"].min() > -1e-10
+        assert o["force_balance_rel"] < 1e-10      # constant tension part: exact; see docs
+
+
+def rotate(A, m, x, k, mirror=False):
+    """The state x rotated by k columns (angle 2 pi k/Nphi), or mirrored phi -> -phi."""
+    f, g = A.unpack(x)
+    N = m.pg.Nphi
+    if mirror:
+        idx = (N - 1 - np.arange(N)) % N
+        out = {n: a[:, idx] for n, a in f.items()}
+        out["v_y"] = -out["v_y"]
+        return A.pack(out, {"V_x": g["V_x"], "V_y": -g["V_y"]})
+    a = 2 * np.pi * k / N
+    c, s = np.cos(a), np.sin(a)
+    out = {n: np.roll(v, k, axis=1) for n, v in f.items()}
+    vx, vy = out["v_x"], out["v_y"]
+    out["v_x"], out["v_y"] = c * vx - s * vy, s * vx + c * vy
+    return A.pack(out, {"V_x": c * g["V_x"] - s * g["V_y"], "V_y": s * g["V_x"] + c * g["V_y"]})
+
+
+@pytest.mark.parametrize("mirror", [False, True])
+def test_cell2d_rotation_and_mirror_equivariance(mirror):
+    """Rotating the data by 2 pi k/Nphi (scalars shift, Cartesian vectors rotate) rotates the
+    residual exactly (to round-off); so does the mirror phi -> -phi, v_y -> -v_y."""
+    m = cell({"Nr": 6, "Nphi": 12})
+    A = ArrayDAE(m)
+    rng = np.random.default_rng(5)
+    x = random_cell_state(m, A, rng)
+    xd = 0.01 * rng.normal(size=A.n)
+    F = A.residual(0.0, x, xd)
+    Fr = A.residual(0.0, rotate(A, m, x, 4, mirror), rotate(A, m, xd, 4, mirror))
+    assert np.abs(Fr - rotate(A, m, F, 4, mirror)).max() < 1e-11 * np.abs(F).max()
+
+
+def test_cell2d_radial_symmetry_preserved():
+    """A radially symmetric start (theta larger in the centre, circle, no noise) stays
+    radially symmetric under BDF2: every phi column equal to round-off, v radial, V = 0."""
+    m = cell({"Nr": 8, "Nphi": 16, "perturb_sym": 0.3})
+    A = ArrayDAE(m)
+    f, g = m.initial_fields()
+    x = A.consistent(0.0, A.pack(f, g))
+    _, x, _ = A.bdf(0.0, x, 0.25, 4, order=2)
+    f, g = A.unpack(x)
+    for k in ("theta", "c_f", "c_a", "c_s", "c_sa", "p", "pb", "S"):
+        a = f[k]
+        assert np.abs(a - a[:, :1]).max() <= 1e-12 * max(np.abs(a).max(), 1e-300), k
+    ph = m.pg.phi[None, :]
+    vr = f["v_x"] * np.cos(ph) + f["v_y"] * np.sin(ph)
+    vphi = -f["v_x"] * np.sin(ph) + f["v_y"] * np.cos(ph)
+    assert np.abs(vr).max() > 1e-6                      # a flow exists, and it is radial
+    assert np.abs(vphi).max() < 1e-12 * np.abs(vr).max()
+    assert abs(g["V_x"]) + abs(g["V_y"]) < 1e-14
+
+
+def algebraic_block(m, A, x):
+    fix = ~A.algebraic_mask()
+    fix[A.nda:] = True                   # frame velocity held too: the (v, p, p_b) block
+    r, c, v = A.jacobian_coo(0.0, x, np.zeros(A.n), 0.0)
+    keep = np.flatnonzero(~fix)
+    pos = np.full(A.n, -1)
+    pos[keep] = np.arange(len(keep))
+    sel = (pos[r] >= 0) & (pos[c] >= 0)
+    J = np.zeros((len(keep), len(keep)))
+    np.add.at(J, (pos[r[sel]], pos[c[sel]]), v[sel])
+    return J, keep
+
+
+def test_cell2d_no_spurious_pressure_mode():
+    """Collocated (v, p): the Darcy/Laplace row carries a compact pressure Laplacian, so the
+    checkerboard p_ij = (-1)^(i+j) is no near-null vector of the (v, p, p_b) block: its
+    residual is far above the smallest singular value, the singular vector of the smallest
+    singular value has no checkerboard content, and the smallest singular value does not
+    collapse under refinement (6x12 -> 12x24: like a Laplacian, ~1/4 per halving)."""
+    smin = []
+    for Nr, Nphi in ((6, 12), (12, 24)):
+        m = cell({"Nr": Nr, "Nphi": Nphi})
+        A = ArrayDAE(m)
+        f, g = m.initial_fields()
+        x = A.consistent(0.0, A.pack(f, g))
+        Jaa, keep = algebraic_block(m, A, x)
+        _, s, Vt = np.linalg.svd(Jaa)
+        smin.append(s[-1])
+        ip = np.array([A.fnames[k % A.nf] == "p" for k in keep])
+        I, J = np.divmod(keep // A.nf, Nphi)
+        cb = np.where(ip, (-1.0) ** (I + J), 0.0)
+        cb /= np.linalg.norm(cb)
+        assert np.linalg.norm(Jaa @ cb) > 20 * s[-1]
+        v = Vt[-1]
+        assert abs(v[ip] @ cb[ip]) < 0.1 * np.linalg.norm(v)
+    assert smin[1] > smin[0] / 8
+    # the test sees the mode where it exists: with k = (1 - theta)/(varphi theta) -> 0
+    # (varphi = 2e6, the incompressible limit of collocated v, p) the checkerboard is the
+    # near-null vector
+    m = cell({"Nr": 6, "Nphi": 12, "varphi": 2e6})
+    A = ArrayDAE(m)
+    f, g = m.initial_fields()
+    x = A.consistent(0.0, A.pack(f, g))
+    Jaa, keep = algebraic_block(m, A, x)
+    v = np.linalg.svd(Jaa)[2][-1]
+    ip = np.array([A.fnames[k % A.nf] == "p" for k in keep])
+    I, J = np.divmod(keep // A.nf, 12)
+    cb = (-1.0) ** (I[ip] + J[ip])
+    assert abs(v[ip] @ cb) / np.linalg.norm(cb) > 0.9 * np.linalg.norm(v)
+
+
+def test_cell2d_edge_mode_rates_tension_readings():
+    """Edge-mode growth rates against wavenumber (quasi-static edge rate at the attached
+    homogeneous circle, a steady state) on 3 grids, for both tension readings, with a
+    friction layer the grids resolve (Phi0 = 2e-4): the printed constant tension leaves
+    every edge mode exactly neutral at every n and every resolution (every shape is a
+    steady state: nothing damps short edge waves); the Laplace pressure damps them, more
+    strongly with n, and the rates converge at fixed n."""
+    table = {}
+    ns = (2, 3, 4, 8)
+    for tension in ("constant", "laplace"):
+        for Nr, Nphi in ((6, 24), (12, 48), (24, 96)):
+            m = cell({"Nr": Nr, "Nphi": Nphi, "Phi0": 2e-4, "disrupt_T": 0.5, "perturb_sym": 0.0},
+                     {"edge_tension": tension})
+            A = ArrayDAE(m)
+            f, g = m.initial_fields()
+            x = A.consistent(0.0, A.pack(f, g))
+            assert np.abs(A.residual(0.0, x, np.zeros(A.n))).max() < 1e-12     # steady
+            table[tension, Nr] = [edge_rate(m, *A.mode_matrices(0.0, x, n, vector=[("v_x", "v_y")])).real
+                                  for n in ns]
+    for Nr in (6, 12, 24):
+        assert np.all(np.abs(table["constant", Nr]) < 1e-14)
+        lam = np.array(table["laplace", Nr])
+        assert np.all(lam < 0) and np.all(np.diff(lam) < 0)
+    d1 = np.abs(np.subtract(table["laplace", 12], table["laplace", 6]))
+    d2 = np.abs(np.subtract(table["laplace", 24], table["laplace", 12]))
+    assert np.all(d2[:3] < 0.5 * d1[:3])
