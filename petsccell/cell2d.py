@@ -414,7 +414,8 @@ class Cell2D(Model):
                 "min_cos_alpha": float(pg.cos_alpha(S).min())}
 
     def coordinates(self):
-        return {"/grid/rho": self.pg.rho, "/grid/phi": self.pg.phi}
+        return {"grid/rho": (self.pg.rho, "1", "cell-centred rho_i = (i + 1/2)/Nr of the polar map"),
+                "grid/phi": (self.pg.phi, "rad", "cell-centred phi_j = (j + 1/2) 2 pi/Nphi")}
 
     def edge_diagnostics(self, f, g, t=0.0):
         """Per-column edge state (natural order): V_in, D, T_n, T_thr, P_Gamma, sticky."""

@@ -1,8 +1,9 @@
 """The model registry (-cell_model name -> model class) and the one way to build a system."""
+from .cell2d import Cell2D
 from .fragment1d import SimplifiedFragment
 from .fragment1d_full import FullFragment
 
-MODELS = {cls.name: cls for cls in (SimplifiedFragment, FullFragment)}
+MODELS = {cls.name: cls for cls in (SimplifiedFragment, FullFragment, Cell2D)}
 
 
 def make(P, comm=None, steady=False):

@@ -185,8 +185,8 @@ PARAMS = [
     Param("theta_in", 0.05, "1", "inflow theta at a polymerizing tip (-cell_tip_theta fixed)",
           bounds="unit_open"),
     # --- configuration and numerics -------------------------------------------------
-    Param("model", "simplified", "", "configuration: simplified (Sec. 4.3) | full (Sec. 4.2)",
-          kind="str", group="run", choices=("simplified", "full")),
+    Param("model", "simplified", "", "configuration: simplified (Sec. 4.3) | full (Sec. 4.2) | cell2d (Sec. 4.1)",
+          kind="str", group="run", choices=("simplified", "full", "cell2d")),
     Param("N", 100, "", "number of finite-volume cells on [0, L]", kind="int", bounds="int>=8",
           group="numerics"),
     Param("upwind_eps", 0.0, "um/min", "smoothing of |w| in upwind fluxes (0: exact upwind)",

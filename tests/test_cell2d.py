@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from petsccell import laws, params
-from petsccell.cell2d import ArrayDAE, Cell2D, HeleShaw, edge_rate, mode_rates
+from petsccell.cell2d import V_SCALE, ArrayDAE, Cell2D, HeleShaw, edge_rate, mode_rates
 from petsccell.polar import OUTER, Stencil
 
 
@@ -362,3 +362,93 @@ def test_cell2d_edge_mode_rates_tension_readings():
     d1 = np.abs(np.subtract(table["laplace", 12], table["laplace", 6]))
     d2 = np.abs(np.subtract(table["laplace", 24], table["laplace", 12]))
     assert np.all(d2[:3] < 0.5 * d1[:3])
+
+
+# ============================================== on the DAE core, 1 and 2 ranks (mpiexec) ====
+def _mpi_main(name):
+    """Run as ``[mpiexec -n k] python tests/test_cell2d.py NAME``: checks on the DMDA layout
+    of the core; prints 'ok NAME' (and numbers) on rank 0."""
+    import sys
+
+    import petsc4py
+    petsc4py.init([sys.argv[0]])
+    from petsc4py import PETSc
+
+    from petsccell.layout import ArrayState
+    from petsccell.models import make
+    from petsccell.run import Simulation
+    comm = PETSc.COMM_WORLD
+    rank = comm.getRank()
+    if name == "core":
+        P = params.build({"model": "cell2d", "Nr": 6, "Nphi": 10, "noise_amp": 1e-2, "perturb_sym": 0.2})
+        dae = make(P, comm)
+        m = dae.model
+        A = ArrayDAE(m)
+        x = random_cell_state(m, A, np.random.default_rng(0))
+        f, g = A.unpack(x)
+        fd, gd = A.unpack(0.01 * np.random.default_rng(1).normal(size=A.n))
+        X, Xd, F = dae.createGlobalVec(), dae.createGlobalVec(), dae.createGlobalVec()
+        dae.scatter(f, g, X)
+        dae.scatter(fd, gd, Xd)
+        dae.eval_residual(0.3, X, Xd, F)
+        got = dae.gather(F)
+        names = [fl.name for fl in m.FIELDS]
+        rows, grows = m.residual(0.3, ArrayState(m.grid(), names, f, g), ArrayState(m.grid(), names, fd, gd))
+        res = dae.check_jacobian(0.3, X, Xd, 3.0)
+        if rank == 0:
+            gf, gg = got
+            e = max(np.abs(gf[k] - rows[k]).max() / max(np.abs(rows[k]).max(), 1e-300) for k in names)
+            eg = max(abs(gg[k] - np.sum(grows[k])) for k in gg)
+            Aj, D = res
+            ej = rel_frob(Aj, D)
+            assert e < 1e-13 and eg < 1e-13 and ej < 1e-6, (e, eg, ej)
+            print(f"ok core residual {e:.1e} jacobian {ej:.1e}", flush=True)
+    elif name == "run":
+        P = params.build({"model": "cell2d", "Nr": 8, "Nphi": 16, "noise_amp": 0.05, "perturb_sym": 0.2,
+                          "t_final": 0.5, "progress": 0.0, "seed": 7})
+        s = Simulation(P, comm=comm, log=lambda *a, **k: None)
+        st = s.run()
+        o = s.model.observables(s.X)
+        if rank == 0:
+            print("ok run " + " ".join(f"{k} {float(v):.17g}" for k, v in o.items())
+                  + f" steps {st['steps']} newton {st['newton_its']}", flush=True)
+
+
+def _run_mpi(name, n):
+    import os
+    import subprocess
+    import sys
+    sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+    from helpers import MPIEXEC, ROOT, clean_env
+    py = os.path.join(ROOT, ".venv", "bin", "python")
+    cmd = ([*MPIEXEC, "-n", str(n)] if n > 1 else []) + [py, os.path.abspath(__file__), name]
+    r = subprocess.run(cmd, capture_output=True, text=True, timeout=600, cwd=ROOT, env=clean_env())
+    assert r.returncode == 0 and f"ok {name}" in r.stdout, r.stdout[-2000:] + r.stderr[-2000:]
+    line = [ln for ln in r.stdout.splitlines() if ln.startswith(f"ok {name}")][0].split()
+    return line
+
+
+@pytest.mark.mpi
+@pytest.mark.parametrize("n", [1, 2])
+def test_cell2d_on_the_core(n):
+    """On the DMDA layout (1 and 2 ranks): residual = whole-array residual (the seeded noise
+    included: generated in natural order), exact Jacobian = FD with edge and frame rows."""
+    _run_mpi("core", n)
+
+
+@pytest.mark.mpi
+def test_cell2d_two_ranks_equal_one():
+    """A short TS BDF run with noise (same seed): every observable on 2 ranks equals 1 rank
+    to solver tolerance; Newton takes at most 3 iterations per step on average."""
+    a, b = _run_mpi("run", 1), _run_mpi("run", 2)
+    va = dict(zip(a[2::2], map(float, a[3::2])))
+    vb = dict(zip(b[2::2], map(float, b[3::2])))
+    assert va["steps"] == vb["steps"] and va["newton"] <= 3 * va["steps"]
+    for k in ("speed", "V_x", "V_y", "area", "actin_total", "integrin_total"):
+        assert abs(va[k] - vb[k]) <= 1e-9 * max(abs(va[k]), 1e-3 * V_SCALE), (k, va[k], vb[k])
+    assert va["speed"] > 0
+
+
+if __name__ == "__main__":
+    import sys as _sys
+    _mpi_main(_sys.argv[1])
