@@ -336,18 +336,13 @@ def test_cell2d_no_spurious_pressure_mode():
     assert abs(v[ip] @ cb) / np.linalg.norm(cb) > 0.9 * np.linalg.norm(v)
 
 
-def test_cell2d_edge_mode_rates_tension_readings():
-    """Edge-mode growth rates against wavenumber (quasi-static edge rate at the attached
-    homogeneous circle, a steady state) on 3 grids, for both tension readings, with a
-    friction layer the grids resolve (Phi0 = 2e-4): the printed constant tension leaves
-    every edge mode exactly neutral at every n and every resolution (every shape is a
-    steady state: nothing damps short edge waves); the Laplace pressure damps them, more
-    strongly with n, and the rates converge at fixed n."""
+def edge_rate_table(grids, ns, values=None, tensions=("constant", "laplace")):
+    """{(tension, Nr): [quasi-static edge rate of mode n for n in ns]} at the attached
+    homogeneous circle (a steady state: disrupt_T = 0.5 Pa keeps every edge point attached)."""
     table = {}
-    ns = (2, 3, 4, 8)
-    for tension in ("constant", "laplace"):
-        for Nr, Nphi in ((6, 24), (12, 48), (24, 96)):
-            m = cell({"Nr": Nr, "Nphi": Nphi, "Phi0": 2e-4, "disrupt_T": 0.5, "perturb_sym": 0.0},
+    for tension in tensions:
+        for Nr, Nphi in grids:
+            m = cell(dict({"Nr": Nr, "Nphi": Nphi, "disrupt_T": 0.5, "perturb_sym": 0.0}, **(values or {})),
                      {"edge_tension": tension})
             A = ArrayDAE(m)
             f, g = m.initial_fields()
@@ -355,6 +350,17 @@ def test_cell2d_edge_mode_rates_tension_readings():
             assert np.abs(A.residual(0.0, x, np.zeros(A.n))).max() < 1e-12     # steady
             table[tension, Nr] = [edge_rate(m, *A.mode_matrices(0.0, x, n, vector=[("v_x", "v_y")])).real
                                   for n in ns]
+    return table
+
+
+def test_cell2d_edge_mode_rates_tension_readings():
+    """Edge-mode growth rates against wavenumber (quasi-static edge rate at the attached
+    homogeneous circle, a steady state) on 3 grids, for both tension readings, with a
+    friction layer the grids resolve (Phi0 = 2e-4): the printed constant tension leaves
+    every edge mode exactly neutral at every n and every resolution (every shape is a
+    steady state: nothing damps short edge waves); the Laplace pressure damps them, more
+    strongly with n, and the rates converge at fixed n."""
+    table = edge_rate_table(((6, 24), (12, 48), (24, 96)), (2, 3, 4, 8), {"Phi0": 2e-4})
     for Nr in (6, 12, 24):
         assert np.all(np.abs(table["constant", Nr]) < 1e-14)
         lam = np.array(table["laplace", Nr])
@@ -394,15 +400,35 @@ def _mpi_main(name):
         got = dae.gather(F)
         names = [fl.name for fl in m.FIELDS]
         rows, grows = m.residual(0.3, ArrayState(m.grid(), names, f, g), ArrayState(m.grid(), names, fd, gd))
-        res = dae.check_jacobian(0.3, X, Xd, 3.0)
+        # the assembled Jacobian (DMDA order) = the whole-array Dual Jacobian (natural order)
+        from petsccell.dae import _dense_on_zero
+        J = dae.matrix().duplicate(copy=False)
+        dae.eval_jacobian(0.3, X, Xd, 3.0, J, check=True)
+        Jd = _dense_on_zero(J)
+        perm = dae.natural_permutation()
+        # and finite differences of the core's residual on a smaller grid (edge, copy and
+        # frame rows included)
+        P2 = params.build({"model": "cell2d", "Nr": 4, "Nphi": 8, "noise_amp": 1e-2, "perturb_sym": 0.2})
+        dae2 = make(P2, comm)
+        A2 = ArrayDAE(dae2.model)
+        f2, g2 = A2.unpack(random_cell_state(dae2.model, A2, np.random.default_rng(2)))
+        fd2, gd2 = A2.unpack(0.01 * np.random.default_rng(3).normal(size=A2.n))
+        X2, Xd2 = dae2.createGlobalVec(), dae2.createGlobalVec()
+        dae2.scatter(f2, g2, X2)
+        dae2.scatter(fd2, gd2, Xd2)
+        res = dae2.check_jacobian(0.3, X2, Xd2, 3.0)
         if rank == 0:
             gf, gg = got
             e = max(np.abs(gf[k] - rows[k]).max() / max(np.abs(rows[k]).max(), 1e-300) for k in names)
             eg = max(abs(gg[k] - np.sum(grows[k])) for k in gg)
+            Ja = A.jacobian_dense(0.3, A.pack(f, g), A.pack(fd, gd), 3.0)
+            ea = rel_frob(Jd[np.ix_(perm, perm)], Ja)
             Aj, D = res
             ej = rel_frob(Aj, D)
-            assert e < 1e-13 and eg < 1e-13 and ej < 1e-6, (e, eg, ej)
-            print(f"ok core residual {e:.1e} jacobian {ej:.1e}", flush=True)
+            nda = dae2.nda
+            eglob = max(rel_frob(Aj[nda:], D[nda:]), rel_frob(Aj[:, nda:], D[:, nda:]))
+            assert e < 1e-13 and eg < 1e-13 and ea < 1e-14 and ej < 1e-6 and eglob < 1e-6, (e, eg, ea, ej, eglob)
+            print(f"ok core residual {e:.1e} assembled {ea:.1e} fd {ej:.1e}", flush=True)
     elif name == "run":
         P = params.build({"model": "cell2d", "Nr": 8, "Nphi": 16, "noise_amp": 0.05, "perturb_sym": 0.2,
                           "t_final": 0.5, "progress": 0.0, "seed": 7})
@@ -432,7 +458,8 @@ def _run_mpi(name, n):
 @pytest.mark.parametrize("n", [1, 2])
 def test_cell2d_on_the_core(n):
     """On the DMDA layout (1 and 2 ranks): residual = whole-array residual (the seeded noise
-    included: generated in natural order), exact Jacobian = FD with edge and frame rows."""
+    included: generated in natural order), the assembled Jacobian = the whole-array Dual
+    Jacobian, and = central FD of the core's residual with edge and frame rows (4 x 8)."""
     _run_mpi("core", n)
 
 
@@ -449,6 +476,111 @@ def test_cell2d_two_ranks_equal_one():
     assert va["speed"] > 0
 
 
+def _tables():
+    """`python tests/test_cell2d.py tables`: the numbers quoted in docs/cell2d.md."""
+    gamma, R0 = 2.0, 1.5
+    print("Hele-Shaw (gamma = 2, R = 1.5): relative error of the decay rate of edge mode n")
+    for n in (1, 2, 3, 4):
+        ex = -gamma * n * (n * n - 1) / R0**3
+        e = []
+        for Nr, Nphi in ((8, 32), (16, 64), (32, 128)):
+            lam = hele_shaw_rate(Nr, Nphi, n, gamma, R0)[0].real
+            e.append(abs(lam - ex) / abs(ex) if ex else abs(lam))
+        print(f"  n = {n}: " + " ".join(f"{x:.3e}" for x in e) + ("  orders " + " ".join(f"{x:.2f}" for x in order(e))
+                                                                 if n > 1 else "  (absolute, 1/min)"))
+    ns = (2, 3, 4, 8, 16, 32)
+    for label, vals in (("Phi0 = 2e-4 (friction layer resolved)", {"Phi0": 2e-4}), ("Phi0 = 0.02 (table)", {})):
+        grids = ((8, 32), (16, 64), (32, 128))
+        t = edge_rate_table(grids, ns, vals)
+        print(f"edge-mode rates [1/min], {label}; n = " + " ".join(map(str, ns)))
+        for (ten, Nr), lam in t.items():
+            print(f"  {ten:8s} {Nr}x{4 * Nr}: " + " ".join(f"{x:+.3e}" if k < 4 * Nr // 2 + 1 else "    -     "
+                                                          for x, k in zip(lam, ns)))
+
+    ns = (2, 4, 6, 8, 12, 16, 24)
+    print("rightmost eigenvalue of angular mode n [1/min] at the attached homogeneous circle (table "
+          "parameters, laplace); n = " + " ".join(map(str, ns)))
+    for Nr, Nphi in ((8, 32), (16, 64), (32, 128)):
+        m = cell({"Nr": Nr, "Nphi": Nphi, "disrupt_T": 0.5, "perturb_sym": 0.0})
+        A = ArrayDAE(m)
+        f, g = m.initial_fields()
+        x = A.consistent(0.0, A.pack(f, g))
+        lam = [mode_rates(*A.mode_matrices(0.0, x, n, vector=[("v_x", "v_y")])[:2])[0][0].real for n in ns]
+        print(f"  {Nr}x{Nphi}: " + " ".join(f"{v:+.3e}" for v in lam))
+
+    print("(v, p, p_b) block at the homogeneous circle: smallest singular value, |J cb| of the unit "
+          "pressure checkerboard, checkerboard content of the smallest singular vector")
+    for varphi in (2.0, 2e6):
+        for Nr, Nphi in ((6, 12), (12, 24)):
+            m = cell({"Nr": Nr, "Nphi": Nphi, "varphi": varphi})
+            A = ArrayDAE(m)
+            f, g = m.initial_fields()
+            x = A.consistent(0.0, A.pack(f, g))
+            Jaa, keep = algebraic_block(m, A, x)
+            _, sv, Vt = np.linalg.svd(Jaa)
+            ip = np.array([A.fnames[k % A.nf] == "p" for k in keep])
+            I, J = np.divmod(keep // A.nf, Nphi)
+            cb = np.where(ip, (-1.0) ** (I + J), 0.0)
+            cb /= np.linalg.norm(cb)
+            v = Vt[-1]
+            print(f"  varphi = {varphi:g}, {Nr}x{Nphi}: s_min {sv[-1]:.3e}  |J cb| {np.linalg.norm(Jaa @ cb):.3e}  "
+                  f"content {abs(v[ip] @ cb[ip]) / np.linalg.norm(v):.3f}")
+
+
+def _perf():
+    """`python tests/test_cell2d.py perf`: cost of one residual and one Dual (Jacobian)
+    evaluation over whole arrays (ArrayState) and on the core (1 rank), best of 3."""
+    import time
+
+    from petsc4py import PETSc
+
+    from petsccell.layout import ArrayState
+    from petsccell.models import make
+
+    def best(fn, n=3):
+        ts = []
+        for _ in range(n):
+            t0 = time.perf_counter()
+            fn()
+            ts.append(time.perf_counter() - t0)
+        return min(ts)
+    for Nr, Nphi in ((32, 64), (64, 128)):
+        P = params.build({"model": "cell2d", "Nr": Nr, "Nphi": Nphi, "perturb_sym": 0.1, "noise_amp": 1e-3})
+        dae = make(P, PETSc.COMM_SELF)
+        m = dae.model
+        X = dae.createGlobalVec()
+        dae.initial_state(X)
+        dae.solve_algebraic(0.0, X)
+        Xd, F = X.duplicate(), X.duplicate()
+        Xd.set(0.0)
+        f, g = dae.gather(X)
+        names = [x.name for x in m.FIELDS]
+        fd = {k: np.zeros(m.pg.shape) for k in names}
+        tr = best(lambda: m.residual(0.1, ArrayState(m.grid(), names, f, g), ArrayState(m.grid(), names, fd, g)))
+        td = best(lambda: m.residual(0.1, ArrayState(m.grid(), names, f, g, dual=True),
+                                     ArrayState(m.grid(), names, fd, g, dual=True, deriv=2.0)))
+        tcr = best(lambda: dae.eval_residual(0.1, X, Xd, F))
+        J = dae.matrix().duplicate(copy=False)
+        tcj = best(lambda: dae.eval_jacobian(0.1, X, Xd, 2.0, J))
+        print(f"{Nr}x{Nphi} ({dae.ntot} unknowns): ArrayState residual {tr * 1e3:.0f} ms, Dual {td * 1e3:.0f} ms; "
+              f"core eval_residual {tcr * 1e3:.0f} ms, eval_jacobian {tcj * 1e3:.0f} ms; "
+              f"Jacobian nonzeros {J.getInfo()['nz_used']:.0f}", flush=True)
+        if Nr == 32:
+            ksp = PETSc.KSP().create(comm=PETSc.COMM_SELF)
+            ksp.setOperators(J)
+            ksp.setType("preonly")
+            ksp.getPC().setType("lu")
+            t0 = time.perf_counter()
+            ksp.setUp()
+            print(f"   one LU factorization (PETSc native, nd ordering): {time.perf_counter() - t0:.1f} s, "
+                  f"factor nonzeros {ksp.getPC().getFactorMatrix().getInfo()['nz_used']:.0f}", flush=True)
+
+
 if __name__ == "__main__":
     import sys as _sys
-    _mpi_main(_sys.argv[1])
+    if _sys.argv[1] in ("tables", "perf"):
+        import petsc4py
+        petsc4py.init([_sys.argv[0]])
+        _tables() if _sys.argv[1] == "tables" else _perf()
+    else:
+        _mpi_main(_sys.argv[1])

@@ -24,10 +24,15 @@ def order(errs):
     return [np.log2(errs[k] / errs[k + 1]) for k in range(len(errs) - 1)]
 
 
+REPORT = []     # (test, quantity, errors, orders): printed by `python tests/test_polar.py`
+
+
 def assert_order(errs, p, what=""):
     """Observed order p: on the finest pair at least p - 0.2, on every pair at least p - 0.5
     (the coarsest grid of the strongly deformed star is pre-asymptotic)."""
     o = order(errs)
+    import inspect
+    REPORT.append((inspect.stack()[1].function, what, list(map(float, errs)), o))
     assert o[-1] > p - 0.2 and min(o) > p - 0.5, (what, errs, o)
 
 
@@ -359,3 +364,17 @@ def test_stencil_reaches_only_width_two():
             assert max(abs(off[0]), abs(off[1])) <= 2
             if name == "S":
                 assert off[0] == 0
+
+
+if __name__ == "__main__":
+    import sys
+
+    import petsc4py
+    petsc4py.init([sys.argv[0]])
+    print("grids (Nr x Nphi):", " ".join(f"{a}x{b}" for a, b in GRIDS), "; star R = 6 (1 + 0.2 cos 3phi + 0.08 sin 2phi)")
+    for fn in (test_curvature_and_tangents, test_face_gradient_second_order, test_poisson_variable_coefficient_mms,
+               lambda: test_stokes_mms("half"), lambda: test_stokes_mms("full"), test_transport_mms_first_order):
+        fn()
+    for name, what, e, o in REPORT:
+        print(f"{name:42s} {what:16s} errors " + " ".join(f"{x:.3e}" for x in e) + "  orders " +
+              " ".join(f"{x:.2f}" for x in o))
