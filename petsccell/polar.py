@@ -121,6 +121,15 @@ class PolarGrid:
         d = X - np.roll(X, 1, axis=0)
         return np.stack([d[:, 1], -d[:, 0]], axis=1)
 
+    def corners(self, S):
+        """Cell corners (x, y), each (Nr + 1, Nphi + 1), relative to the frame origin: ring 0
+        is the origin, corner (i, j) = (i/Nr) R_{j-1/2} e_r(phi_{j-1/2}) with the polygon's
+        vertex radius; column Nphi repeats column 0 (a closed mesh for pcolormesh/XDMF)."""
+        X = np.roll(self.vertices(S), 1, axis=0)          # vertex j - 1/2 for column j
+        X = np.concatenate([X, X[:1]], axis=0)
+        r = (np.arange(self.Nr + 1) / self.Nr)[:, None]
+        return r * X[None, :, 0], r * X[None, :, 1]
+
     def edge_points(self, S):
         """Edge points R_j e_r(phi_j) (Nphi, 2), relative to the frame origin."""
         R = self.radius(S)
