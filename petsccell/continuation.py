@@ -61,7 +61,7 @@ class SteadySolver:
         self.log = log
         self.tol = tol
         self.max_it = max_it
-        self.J = model.matrix().duplicate()
+        self.J = model.jacobian_duplicate()
         from . import solvers
         self.ksp = PETSc.KSP().create(comm=model.comm)
         self.ksp.setOptionsPrefix("steady_")
@@ -101,7 +101,8 @@ class SteadySolver:
 
     def jacobian(self, X):
         self.counters["jacobian"] += 1
-        self.m.eval_jacobian(0.0, X, self.Xd, 0.0, self.J)
+        if self.m.eval_jacobian(0.0, X, self.Xd, 0.0, self.J):
+            self.ksp.reset()                   # the pattern grew
         self.ksp.setOperators(self.J)
 
     def dF_dmu(self, X, out):

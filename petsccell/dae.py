@@ -40,6 +40,11 @@ def _land():
     return MPI.LAND
 
 
+def _lor():
+    from mpi4py import MPI
+    return MPI.LOR
+
+
 class DMDALayout:
     """A model's grid on a PETSc DMDA (1-D or 2-D) with global unknowns appended.
 
@@ -270,7 +275,7 @@ class DAE:
         self.counters = {"residual": 0, "jacobian": 0}
         shell = PETSc.DMShell().create(comm=self.comm)
         shell.setGlobalVector(L.template)
-        shell.setCreateMatrix(lambda dm: self.matrix().duplicate(copy=False))
+        shell.setCreateMatrix(lambda dm: self.jacobian_duplicate())
         shell.setCreateFieldDecomposition(lambda dm: self._field_decomposition())
         shell.setAppCtx(self)
         self.dm = shell
@@ -538,7 +543,15 @@ class DAE:
                     raise RuntimeError(f"row {name} depends on {k} outside the domain at points {where}")
 
     def matrix(self):
-        """The AIJ Jacobian, preallocated by COO from the pattern of the model's residual."""
+        """The AIJ Jacobian, preallocated by COO with the residual's pattern.
+
+        The pattern of the residual's keys (every key at every owned point) is the *full*
+        COO list; entries whose partial is zero at the initial state and at a perturbed one
+        (masked boundary terms, rows a global does not reach) are left out of the matrix,
+        and every Jacobian evaluation checks them: an entry that becomes nonzero grows the
+        pattern (collectively; matrices built earlier are re-preallocated before their next
+        assembly), so a structural guess can cost a new symbolic factorization, never a
+        wrong Jacobian."""
         if self._J is None:
             X = self.createGlobalVec()
             self.initial_state(X)
@@ -550,23 +563,66 @@ class DAE:
             I, Jc, plan = self._build_pattern(rows, grows)
             self._coo = (I, Jc, plan)
             self._check_keys(rows, grows)
+            valid = (I >= 0) & (Jc >= 0)
+            keep = valid & (self._coo_values(rows, grows) != 0.0)
+            keep[len(I) - self.nloc:] = True                  # the diagonal of every row
+            self._perturb(X)
+            Xd.set(0.0)
+            with np.errstate(all="ignore"):
+                v2 = self._coo_values(*self._dual_rows(0.0, X, Xd, 1.0))
+            keep |= valid & ~(v2 == 0.0)                      # (NaN counts as nonzero)
+            self._coo_valid = valid
+            self._keep = keep
+            self._pattern = 0
+            self._mat_pattern = {}
             J = PETSc.Mat().create(comm=self.comm)
             J.setSizes(((self.nloc, self.ntot), (self.nloc, self.ntot)))
             J.setType(PETSc.Mat.Type.AIJ)
-            J.setPreallocationCOO(I.copy(), Jc.copy())
-            J.setValuesCOO(np.zeros(len(I)), addv=PETSc.InsertMode.INSERT_VALUES)
+            self._preallocate(J)
+            J.setValuesCOO(np.zeros(int(keep.sum())), addv=PETSc.InsertMode.INSERT_VALUES)
             J.assemble()
-            J.setOption(PETSc.Mat.Option.NEW_NONZERO_ALLOCATION_ERR, True)
             self._J = J
             X.destroy()
             Xd.destroy()
+        elif self._mat_pattern.get(self._J.handle) != self._pattern:
+            self._preallocate(self._J)          # the pattern grew since (collective)
+            self._J.setValuesCOO(np.zeros(int(self._keep.sum())), addv=PETSc.InsertMode.INSERT_VALUES)
+            self._J.assemble()
         return self._J
 
+    def _perturb(self, X):
+        """X + a small random perturbation (relative 1e-3 of the field scales, both signs),
+        the same on any number of ranks: a generic state for the pattern."""
+        data = self.gather(X)
+        data = self.mpi.bcast(data, root=0) if self.size > 1 else data
+        f, g = data
+        rng = np.random.default_rng(20261216)
+        sc = self.field_scales()
+        f = {k: a + 1e-3 * sc.get(k, 1.0) * rng.uniform(-1.0, 1.0, np.shape(a)) for k, a in sorted(f.items())}
+        g = {k: v + 1e-3 * sc.get(k, 1.0) * rng.uniform(-1.0, 1.0) for k, v in sorted(g.items())}
+        self.scatter(f, g, X)
+
+    def _preallocate(self, J):
+        I, Jc, _ = self._coo
+        k = self._keep
+        J.setPreallocationCOO(I[k].copy(), Jc[k].copy())
+        J.setOption(PETSc.Mat.Option.NEW_NONZERO_ALLOCATION_ERR, True)
+        self._mat_pattern[J.handle] = self._pattern
+
+    def jacobian_duplicate(self):
+        """A new matrix with the Jacobian's (current) pattern."""
+        J = self.matrix().duplicate(copy=False)
+        self._mat_pattern[J.handle] = self._pattern
+        return J
+
     def eval_jacobian(self, t, X, Xdot, shift, J, check=False, fixed=None):
-        """J = dF/dX + shift dF/dXdot at (t, X, Xdot).  ``fixed``: COO positions to
-        overwrite (see ``_make_algebraic_snes``)."""
+        """J = dF/dX + shift dF/dXdot at (t, X, Xdot).  ``fixed``: positions in the full
+        COO list to overwrite (see ``_make_algebraic_snes``).  Returns True (on every
+        rank) if J's nonzero pattern changed: the caller resets its KSP (a preconditioner
+        set up on the old pattern must not be reused)."""
         self.counters["jacobian"] += 1
-        self.matrix()
+        if self._J is None:
+            self.matrix()
         with np.errstate(all="ignore"):
             rows, grows = self._dual_rows(t, X, Xdot, shift)
         if check:
@@ -576,15 +632,26 @@ class DAE:
             zero, one = fixed
             vals[zero] = 0.0
             vals[one] = 1.0
-        J.setValuesCOO(vals, addv=PETSc.InsertMode.INSERT_VALUES)
+        new = self._coo_valid & ~self._keep & (vals != 0.0) & np.isfinite(vals)
+        grow = bool(new.any())
+        if self.size > 1:
+            grow = self.mpi.allreduce(grow, op=_lor())
+        if grow:                      # an entry left out of the pattern became nonzero
+            self._keep = self._keep | new
+            self._pattern += 1
+        changed = self._mat_pattern.get(J.handle) != self._pattern
+        if changed:
+            self._preallocate(J)
+        J.setValuesCOO(vals[self._keep], addv=PETSc.InsertMode.INSERT_VALUES)
         J.assemble()
+        return changed
 
     # ------------------------------------------------------------ FD check ----
     def check_jacobian(self, t, X, Xdot, shift, h_rel=1e-7):
         """Compare the assembled Jacobian with central finite differences of the residual
         (dense; for small problems).  Collective.  Returns (A, D) on rank 0 as dense
         arrays (analytic, finite-difference), None elsewhere."""
-        J = self.matrix().duplicate(copy=False)
+        J = self.jacobian_duplicate()
         self.eval_jacobian(t, X, Xdot, shift, J, check=True)
         A = _dense_on_zero(J)
         x0 = X.getArray(readonly=True).copy()
@@ -696,7 +763,8 @@ class DAE:
                 fa[fixed] = xa[fixed] - ctx["X0"].getArray(readonly=True)[fixed]
 
         def jac(snes, x, A, B):
-            self.eval_jacobian(ctx["t"], x, ctx["Xd"], 0.0, B, fixed=coo_fix)
+            if self.eval_jacobian(ctx["t"], x, ctx["Xd"], 0.0, B, fixed=coo_fix):
+                snes.getKSP().reset()
 
         snes = PETSc.SNES().create(comm=self.comm)
         snes.setOptionsPrefix(prefix)
@@ -707,7 +775,7 @@ class DAE:
                 if not opts.hasName(k):
                     opts.setValue(k, v)
         snes.setFunction(fun, self.createGlobalVec())
-        Jc = J.duplicate(copy=False)
+        Jc = self.jacobian_duplicate()
         snes.setJacobian(jac, Jc, Jc)
         snes.setType(PETSc.SNES.Type.NEWTONLS)
         snes.setTolerances(rtol=rtol, atol=atol, stol=1e-16, max_it=50)
@@ -740,7 +808,8 @@ class DAE:
     @staticmethod
     def ijacobian(ts, t, X, Xdot, shift, J, Pm):
         dae = ts.getDM().getAppCtx()
-        dae.eval_jacobian(t, X, Xdot, shift, Pm)
+        if dae.eval_jacobian(t, X, Xdot, shift, Pm):
+            ts.getSNES().getKSP().reset()       # the pattern grew: set the PC up anew
         if J.handle != Pm.handle:
             J.assemble()
 
