@@ -697,7 +697,8 @@ class DAE:
 
     # ------------------------------------------------ algebraic / steady solves ----
     def kind_mask(self, kind):
-        """Boolean mask over this rank's owned entries: entries of fields of ``kind``."""
+        """Boolean mask over this rank's owned entries: entries of fields and globals of
+        ``kind``."""
         L = self.layout
         m = np.zeros(L.owned_shape + (self.dof,), dtype=bool)
         for f in self.fields:
@@ -705,6 +706,9 @@ class DAE:
                 m[..., self.fidx[f.name]] = True
         a = np.zeros(L.nloc, dtype=bool)
         L.own_to_vec(m, a)
+        if self.rank == L.gowner:
+            for k, g in enumerate(self.globals):
+                a[L.n_own * self.dof + k] = g.kind == kind
         return a
 
     def solve_algebraic(self, t, X, fix="differential", prefix="init_", rtol=1e-12, atol=None, lag=1):

@@ -39,6 +39,8 @@ class Global:
     meaning: str
     split: str = ""
     alias: str = ""               # also written as this root dataset of the run file (1-D: /v_b)
+    kind: str = "algebraic"       # "algebraic" (its row is a constraint) | "differential" (has d/dt)
+    vector: str = ""              # component of this vector dataset /globals/<vector> (2-D: V)
 
     @property
     def group(self) -> str:
