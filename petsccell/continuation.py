@@ -64,6 +64,8 @@ class SteadySolver:
         self.J = model.jacobian_duplicate()
         from . import solvers
         self.ksp = PETSc.KSP().create(comm=model.comm)
+        self.ksp.setDM(model.new_dm())          # field splits (-steady_pc_type fieldsplit)
+        self.ksp.setDMActive(False)             # operators come from setOperators
         self.ksp.setOptionsPrefix("steady_")
         solvers.direct(self.ksp, model)
         self.ksp.setFromOptions()

@@ -273,12 +273,18 @@ class DAE:
         self._J = None
         self._coo = None
         self.counters = {"residual": 0, "jacobian": 0}
+        self.dm = self.new_dm()
+
+    def new_dm(self):
+        """A DMShell of this system: vector layout, Jacobian-pattern matrices, the named
+        field decomposition (fieldsplit), the DAE as app context.  The TS has ``self.dm``;
+        every other solver gets its own (a DM carries its solver's callbacks)."""
         shell = PETSc.DMShell().create(comm=self.comm)
-        shell.setGlobalVector(L.template)
+        shell.setGlobalVector(self.layout.template)
         shell.setCreateMatrix(lambda dm: self.jacobian_duplicate())
         shell.setCreateFieldDecomposition(lambda dm: self._field_decomposition())
         shell.setAppCtx(self)
-        self.dm = shell
+        return shell
 
     # ------------------------------------------------------------ the model ----
     @property
@@ -771,6 +777,7 @@ class DAE:
                 snes.getKSP().reset()
 
         snes = PETSc.SNES().create(comm=self.comm)
+        snes.setDM(self.new_dm())            # the field splits for -<prefix>pc_type fieldsplit
         snes.setOptionsPrefix(prefix)
         if lag > 1:   # reuse Jacobian and factorization across solves (petsc4py has no setter)
             opts = PETSc.Options(prefix)
