@@ -65,7 +65,7 @@ class SteadySolver:
         from . import solvers
         self.ksp = PETSc.KSP().create(comm=model.comm)
         self.ksp.setDM(model.new_dm())          # field splits (-steady_pc_type fieldsplit)
-        self.ksp.setDMActive(False)             # operators come from setOperators
+        self.ksp.setDMActive(PETSc.KSP.DMActive.ALL, False)   # operators come from setOperators
         self.ksp.setOptionsPrefix("steady_")
         solvers.direct(self.ksp, model)
         self.ksp.setFromOptions()
