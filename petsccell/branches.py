@@ -66,18 +66,42 @@ def _eig_text(p):
     return f"{'stable' if p.stable else 'UNSTABLE'}; leading eigenvalues [1/min]: {e}"
 
 
+def _claim(paths, P, command, groups):
+    """Check (rank 0, before computing) that this command may write ``paths``; returns the run id."""
+    from . import files
+    cfg = files.run_config(P, command, groups=groups)
+    run_id = files.config_hash(cfg)
+    msg = None
+    if PETSc.COMM_WORLD.getRank() == 0:
+        try:
+            for q in paths:
+                files.claim(q, run_id, P.overwrite, protect=[P.restart])
+        except ValueError as e:
+            msg = str(e)
+    if PETSc.COMM_WORLD.getSize() > 1:
+        msg = PETSc.COMM_WORLD.tompi4py().bcast(msg, root=0)
+    if msg:
+        raise files.OutputError(msg)
+    return run_id, cfg
+
+
+STEADY_GROUPS = {"model", "run", "protocol", "numerics"}
+
+
 def solve_steady(P, argv):
     t0 = time.perf_counter()
+    out = P.output or os.path.join("runs", f"steady_{P.model}.h5")
+    run_id, cfg = _claim([out], P, "solve", STEADY_GROUPS)
     m, X = start_state(P)
     sm, Xs = steady_model_from(m, X)
     S = SteadySolver(sm)
+    prm.check_options_used()
     p = S.solve(Xs)
     S.classify(p)
     g = sm._globals(p.X)
-    out = P.output or os.path.join("runs", f"steady_{P.model}.h5")
     Xt = m.createGlobalVec()
     m.copy_state_from(sm, p.X, Xt)
-    _write_state(m, Xt, out, P, argv)
+    _write_state(m, Xt, out, P, argv, run_id, cfg)
     _say(f"steady state: v_b = {p.v_b:+.9e} um/min after {p.newton_its} Newton iterations"
          + "".join(f", {k} = {v:.3e}" for k, v in g.items() if k.startswith("q_")))
     _say("  " + _eig_text(p))
@@ -86,11 +110,14 @@ def solve_steady(P, argv):
     return p
 
 
-def _write_state(m, X, path, P, argv):
+def _write_state(m, X, path, P, argv, run_id="", cfg=None):
+    import json
     from .output import RunWriter
     data = m.gather(X)
     if m.rank == 0:
-        w = RunWriter(path, m, run_attributes(P, argv), ())
+        attrs = run_attributes(P, argv)
+        attrs.update(run_id=run_id, run_config=json.dumps(cfg or {}, sort_keys=True))
+        w = RunWriter(path, m, attrs, ())
         f, g = data
         w.write(0.0, f, g, m.diagnostics(f, g))
         w.finish({})
@@ -106,25 +133,45 @@ def continue_branch(P, argv):
         raise prm.ParamError("continue needs -cell_cont_to VALUE (the end of the parameter range)")
     if P.cont_log and (P.cont_to <= 0 or prm.input_value(P, name) <= 0):
         raise prm.ParamError("-cell_cont_log needs positive parameter values")
+    try:                           # the end of the range must be a valid value of the parameter
+        prm.with_values(P, **{name: P.cont_to})
+    except prm.ParamError as e:
+        raise prm.ParamError(f"-cell_cont_to {P.cont_to:g} is outside the range of -cell_{name}: {e}") from None
     t0 = time.perf_counter()
+    stem = P.cont_out or os.path.join("runs", f"cont_{name}")
+    run_id, _cfg = _claim([stem + ".h5", stem + ".csv", stem + ".png"], P, "continue",
+                          STEADY_GROUPS | {"continuation"})
     m, X = start_state(P)
     sm, Xs = steady_model_from(m, X)
     S = SteadySolver(sm, param=name, log=P.cont_log)
+    prm.check_options_used()
     start = S.solve(Xs)
     stab = P.cont_stability
     _say(f"branch in {name} from {prm.input_value(P, name):g} to {P.cont_to:g}"
          f"{' (log10)' if P.cont_log else ''}: start v_b = {start.v_b:+.6e} um/min")
 
+    done = []                      # the points so far, written whatever stops the branch
+
     def monitor(q):
+        done.append(q)
         _say(f"  {name} = {q.lam:12.6g}  v_b = {q.v_b:+.6e}  Newton {q.newton_its}"
              + (f"  {'stable' if q.stable else 'unstable'} ({q.eigs[0].real:+.2e}/min)" if q.stable is not None
                 else "") + ("  FOLD" if q.fold else ""))
 
-    pts = S.arclength(start.X, P.cont_to, ds=P.cont_ds, ds_max=P.cont_ds_max, max_points=P.cont_points,
-                      stability=stab, monitor=monitor, on_stall="stop")
-    stem = P.cont_out or os.path.join("runs", f"cont_{name}")
+    try:
+        pts = S.arclength(start.X, P.cont_to, ds=P.cont_ds, ds_max=P.cont_ds_max, max_points=P.cont_points,
+                          stability=stab, monitor=monitor, on_stall="stop")
+    except prm.ParamError as e:    # a step beyond a parameter bound ends the branch there
+        pts, S.stopped = list(done), f"the next step leaves the range of -cell_{name} ({e})"
+    except BaseException as e:     # a failure or Ctrl-C: write what was computed, then report
+        if done and PETSc.COMM_WORLD.getRank() == 0:
+            why = "interrupted" if isinstance(e, KeyboardInterrupt) else str(e).splitlines()[0] if str(e) else \
+                type(e).__name__
+            write_branch(stem, name, done, getattr(S, "folds", []), argv, stopped=why, run_id=run_id)
+            print(f"branch failed after {len(done)} points; they are written to {stem}.csv/.h5/.png", flush=True)
+        raise
     if PETSc.COMM_WORLD.getRank() == 0:
-        write_branch(stem, name, pts, S.folds, argv, stopped=S.stopped)
+        write_branch(stem, name, pts, S.folds, argv, stopped=S.stopped, run_id=run_id)
     wall = time.perf_counter() - t0
     for f in S.folds:
         _say(f"fold at {name} = {f['lam']:.6g}, v_b = {f['v_b']:+.6e} um/min")
@@ -134,7 +181,7 @@ def continue_branch(P, argv):
     return pts, S.folds
 
 
-def write_branch(stem, name, pts, folds, argv, stopped=None):
+def write_branch(stem, name, pts, folds, argv, stopped=None, run_id=""):
     os.makedirs(os.path.dirname(os.path.abspath(stem)), exist_ok=True)
     keys = sorted({k for q in pts for k in q.indicators})
     cols = [name, "v_b", "stable", "eig_re", "eig_im", "fold", "newton_its"] + keys
@@ -155,7 +202,8 @@ def write_branch(stem, name, pts, folds, argv, stopped=None):
         f.create_dataset("folds/v_b", data=np.array([fo["v_b"] for fo in folds]))
         f.attrs["command_line"] = " ".join(argv)
         f.attrs["stopped"] = stopped or ""
-    plot_branch(stem + ".png", name, pts, folds)
+        f.attrs["run_id"] = run_id
+    plot_branch(stem + ".png", name, pts, folds, run_id=run_id)
 
 
 def draw_branch(ax, lam, val, stable, color="k", label=None):
@@ -171,7 +219,7 @@ def draw_branch(ax, lam, val, stable, color="k", label=None):
     ax.plot(lam, u_line, "--", color=color, alpha=0.55, label=(label + " (unstable)") if label else None)
 
 
-def plot_branch(png, name, pts, folds, ax=None, label=None, color="k"):
+def plot_branch(png, name, pts, folds, ax=None, label=None, color="k", run_id=""):
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
@@ -191,5 +239,10 @@ def plot_branch(png, name, pts, folds, ax=None, label=None, color="k"):
     if own:
         ax.set_title("steady states (solid: stable, dashed: unstable, x: fold)", fontsize=9)
         fig.tight_layout()
-        fig.savefig(png, dpi=110)
+        from .files import png_metadata
+        fig.savefig(png, dpi=110, metadata=png_metadata(run_id, stem_of(png) + ".h5"))
         plt.close(fig)
+
+
+def stem_of(path):
+    return os.path.splitext(path)[0]

@@ -13,6 +13,7 @@ solver, non-finite state), 130 interrupted (the HDF5 file keeps what was written
 """
 from __future__ import annotations
 
+import json
 import os
 import sys
 
@@ -22,23 +23,17 @@ USAGE = ("usage: petsccell [run|sweep|solve|continue|plot] [-options_file FILE] 
 
 def _err(msg, code=2):
     print(f"petsccell: error: {msg}", file=sys.stderr)
+    _quiet_options()
     return code
 
 
-def _check_files(argv):
-    """Options files must exist and be readable before PETSc sees them."""
-    for i, a in enumerate(argv):
-        if a == "-options_file":
-            if i + 1 >= len(argv) or argv[i + 1].startswith("-"):
-                raise ValueError("-options_file needs a file name")
-            path = argv[i + 1]
-            if not os.path.isfile(path) or not os.access(path, os.R_OK):
-                raise ValueError(f"cannot read options file '{path}'")
-            try:
-                with open(path, encoding="utf-8") as fh:
-                    fh.read()
-            except (OSError, UnicodeDecodeError) as e:
-                raise ValueError(f"cannot read options file '{path}': {e}") from None
+def _quiet_options():
+    """After an error PETSc's list of unused options is noise: switch it off (unless asked for)."""
+    if "petsc4py.PETSc" in sys.modules:
+        from petsc4py import PETSc
+        o = PETSc.Options()
+        if not o.hasName("options_left"):
+            o.setValue("options_left", "0")
 
 
 def _default_output(argv, P):
@@ -49,6 +44,23 @@ def _default_output(argv, P):
     return os.path.join("runs", (stem or P.model) + ".h5")
 
 
+def _on_first(fn):
+    """Run fn on rank 0 (file checks), give its one-line error to every rank."""
+    from petsc4py import PETSc
+    comm = PETSc.COMM_WORLD
+    msg = None
+    if comm.getRank() == 0:
+        try:
+            fn()
+        except ValueError as e:
+            msg = str(e)
+    if comm.getSize() > 1:
+        msg = comm.tompi4py().bcast(msg, root=0)
+    if msg is not None:
+        from .files import OutputError
+        raise OutputError(msg)
+
+
 def main(argv=None):
     argv = list(sys.argv[1:] if argv is None else argv)
     cmd = "run"
@@ -56,18 +68,18 @@ def main(argv=None):
         cmd = argv.pop(0)
     if cmd == "plot":
         return _plot(argv)
-    if cmd not in ("run", "sweep", "solve", "continue"):
+    if cmd not in ("run", "sweep", "solve", "continue", "convergence"):
         return _err(f"unknown command '{cmd}'; {USAGE}")
     want_help = any(a in ("-help", "--help", "-h") for a in argv)
+    from . import params
     try:
-        _check_files(argv)
-    except ValueError as e:
+        params.check_command_line_files(argv)
+    except params.ParamError as e:
         return _err(str(e))
 
     first_rank = os.environ.get("OMPI_COMM_WORLD_RANK", os.environ.get("PMI_RANK", "0")) == "0"
     if want_help and first_rank:    # petsccell's own options first (PETSc prints its own at init)
-        from . import params as _p
-        print(_p.help_text())
+        print(params.help_text())
         print("\nPETSc options follow (-ts_*, -snes_*, -ksp_*, -pc_*; prefixes -init_ and -output_: the "
               "consistent-initialization and output-projection Newton solves).\n", flush=True)
     import petsc4py
@@ -75,54 +87,88 @@ def main(argv=None):
     from petsc4py import PETSc
     import signal
     signal.signal(signal.SIGPIPE, signal.SIG_DFL)   # `petsccell ... | head` ends quietly
-    from . import params
-    from .run import Simulation, SimulationError, run_attributes
+    from . import files
+    from .run import Simulation
+    files.snapshot_options()        # the options as given, before petsccell adds its defaults
     rank = PETSc.COMM_WORLD.getRank()
 
     if want_help:
         try:
             P = params.from_options()
             Simulation(P).make_ts()
-        except params.ParamError:
+        except (params.ParamError, ValueError, PETSc.Error):
             pass
         return 0
 
     try:
         P = params.from_options()
     except params.ParamError as e:
-        return _err(str(e)) if rank == 0 else 2
+        return _err(str(e)) if rank == 0 else _quiet(2)
     if cmd != "run":
         return _steady_commands(cmd, P, ["petsccell", cmd] + argv, rank)
+    return _run(P, argv, rank)
+
+
+def _quiet(code):
+    _quiet_options()
+    return code
+
+
+def _run(P, argv, rank):
+    from petsc4py import PETSc
+    from . import files, params
+    from .run import Simulation, SimulationError, run_attributes
     out = P.output or _default_output(argv, P)
-    try:
-        sim = Simulation(P, output=out, attrs=run_attributes(P, ["petsccell"] + argv))
+    cfg = files.run_config(P, "run")
+    run_id = files.config_hash(cfg)
+    png = os.path.splitext(out)[0] + ".png"
+    sim = None
+
+    def claim():
+        files.claim(out, run_id, P.overwrite, protect=[P.restart], what="output")
+        if P.plot:
+            if files.same_file(png, out) or os.path.abspath(png) == os.path.abspath(out):
+                raise files.OutputError(f"-cell_plot would write its figure over the run file '{out}': "
+                                        f"give -cell_output a name ending in .h5")
+            files.claim(png, run_id, P.overwrite, protect=[P.restart], what="figure")
+
+    def banner(sim, ts):
+        params.check_options_used()
         if rank == 0:
             r = params.readings_for(P)
-            print(f"petsccell {P.model}: N = {P.N}, L = {P.L:g} um, t_final = {P.t_final:g} min, "
+            t0 = ts.getTime()
+            span = f"t = {t0:g} .. {ts.getMaxTime():g} min" if t0 > 0 else f"t_final = {ts.getMaxTime():g} min"
+            print(f"petsccell {P.model}: N = {P.N}, L = {P.L:g} um, {span}, "
                   f"Adh0 = {P.Adh0:g}, Arp0 = {P.Arp0:g}, perturb_amp = {P.perturb_amp:+g}")
             print("  readings: " + ", ".join(f"{k}={v}" for k, v in r.items()))
-            print(f"  output: {out}")
+            print(f"  output: {out}", flush=True)
+
+    try:
+        _on_first(claim)
+        attrs = run_attributes(P, ["petsccell"] + argv)
+        attrs.update(run_id=run_id, run_config=json.dumps(cfg, sort_keys=True))
+        sim = Simulation(P, output=out, attrs=attrs)
+        sim.before_run = banner
         stats = sim.run()
-    except ValueError as e:        # e.g. R(theta) without a zero for the chosen reading
-        return _err(str(e)) if rank == 0 else 2
+    except (params.ParamError, ValueError) as e:   # bad input, or e.g. R(theta) without a zero
+        return _err(str(e)) if rank == 0 else _quiet(2)
     except SimulationError as e:
-        return _err(str(e), 3) if rank == 0 else 3
+        return _err(str(e), 3) if rank == 0 else _quiet(3)
     except PETSc.Error as e:
-        return _err(_petsc_message(e), 3) if rank == 0 else 3
+        return _err(_petsc_message(e), 3) if rank == 0 else _quiet(3)
     except KeyboardInterrupt:
         return _err(f"interrupted; {out} holds the records written so far", 130)
     if rank == 0:
         _summary(sim, stats, out)
         if P.plot:
             from .plots import plot_run
-            png = os.path.splitext(out)[0] + ".png"
-            plot_run(out, png)
+            plot_run(out, png, run_id=run_id)
             print(f"  figure: {png}")
     return 0
 
 
 def _steady_commands(cmd, P, argv, rank):
-    """`sweep`, `solve`, `continue`: the same error handling as `run`."""
+    """`sweep`, `solve`, `continue`, `convergence`: the same error handling as `run`."""
     from petsc4py import PETSc
     from . import params
     from .continuation import ContinuationError
@@ -133,17 +179,18 @@ def _steady_commands(cmd, P, argv, rank):
             rows = run_sweep(P, argv)
             if rank == 0:
                 _sweep_summary(P, rows)
+        elif cmd == "convergence":
+            from .convergence import run_convergence
+            run_convergence(P, argv)
         else:
             from .branches import continue_branch, solve_steady
             (solve_steady if cmd == "solve" else continue_branch)(P, argv)
-    except params.ParamError as e:
-        return _err(str(e)) if rank == 0 else 2
-    except ValueError as e:
-        return _err(str(e)) if rank == 0 else 2
+    except ValueError as e:                      # ParamError, OutputError: bad input
+        return _err(str(e)) if rank == 0 else _quiet(2)
     except (SimulationError, ContinuationError) as e:
-        return _err(str(e), 3) if rank == 0 else 3
+        return _err(str(e), 3) if rank == 0 else _quiet(3)
     except PETSc.Error as e:
-        return _err(_petsc_message(e), 3) if rank == 0 else 3
+        return _err(_petsc_message(e), 3) if rank == 0 else _quiet(3)
     except KeyboardInterrupt:
         return _err("interrupted", 130)
     return 0
@@ -163,12 +210,8 @@ def _sweep_summary(P, rows):
 
 
 def _petsc_message(e):
-    """One line from a PETSc error: its code and the innermost message."""
-    lines = [l.split("] ", 1)[-1].strip() for l in str(e).splitlines()]
-    msgs = [l for l in lines if l and "() at " not in l and not l.startswith("See ")
-            and not l.startswith("error code")]
-    msg = msgs[-1].rstrip(").") if msgs else "unknown"
-    return f"PETSc error {getattr(e, 'ierr', '?')}: {msg}"
+    from .run import petsc_message
+    return petsc_message(e)
 
 
 def _summary(sim, s, out):
@@ -183,23 +226,41 @@ def _summary(sim, s, out):
     print(f"  wall time {s['wall_time']:.2f} s; {s['n_outputs']} records in {out}")
 
 
+FIGURE_TYPES = (".png", ".pdf", ".svg")
+
+
 def _plot(argv):
-    if not argv or argv[0].startswith("-"):
+    """`petsccell plot FILE.h5 [-o FIGURE] [-cell_overwrite]` (no PETSc)."""
+    from . import files
+    args = list(argv)
+    if not args or args[0].startswith("-"):
         return _err("plot needs an HDF5 file: petsccell plot FILE.h5 [-o FILE.png]")
-    path = argv[0]
-    png = os.path.splitext(path)[0] + ".png"
-    if "-o" in argv:
-        i = argv.index("-o")
-        if i + 1 >= len(argv):
-            return _err("-o needs a file name")
-        png = argv[i + 1]
-    if not os.path.isfile(path):
-        return _err(f"cannot read '{path}'")
-    from .plots import plot_run
+    path = args.pop(0)
+    png, overwrite = os.path.splitext(path)[0] + ".png", False
+    while args:
+        a = args.pop(0)
+        if a == "-o":
+            if not args:
+                return _err("-o needs a file name")
+            png = args.pop(0)
+        elif a in ("-cell_overwrite", "-overwrite"):
+            overwrite = True
+        else:
+            return _err(f"plot: unexpected argument '{a}'; usage: petsccell plot FILE.h5 [-o FILE.png] "
+                        f"[-cell_overwrite]")
+    ext = os.path.splitext(png)[1].lower()
+    if ext not in FIGURE_TYPES:
+        return _err(f"-o {png}: the figure type is taken from the extension: {', '.join(FIGURE_TYPES)}")
+    from .plots import plot_run, run_summary
     try:
-        plot_run(path, png)
-    except (OSError, KeyError) as e:
-        return _err(f"'{path}' is not a petsccell run file ({e})")
+        info = run_summary(path)
+        d = os.path.dirname(os.path.abspath(png))
+        if not os.path.isdir(d):
+            raise files.OutputError(f"-o {png}: the directory '{os.path.dirname(png) or d}' does not exist")
+        files.claim(png, info["run_id"], overwrite, protect=[path], what="figure")
+        plot_run(path, png, run_id=info["run_id"])
+    except ValueError as e:
+        return _err(str(e))
     print(png)
     return 0
 

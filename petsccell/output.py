@@ -106,12 +106,8 @@ def read_state(path, model, index=-1):
     """Fields and globals of record ``index`` of a run file, as full arrays over the N+1
     DMDA points (cell fields padded with their homogeneous value at the inert point).
     Raises ValueError (one line) if the file does not fit the model."""
-    import h5py
-    try:
-        f = h5py.File(path, "r", swmr=True)
-    except OSError as e:
-        raise ValueError(f"cannot read restart file '{path}' ({e.strerror or e})") from None
-    with f:
+    from .files import open_run
+    with open_run(path, "restart file") as f:
         if "fields" not in f or len(f["t"]) == 0:
             raise ValueError(f"restart file '{path}' holds no records")
         out = {}

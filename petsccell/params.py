@@ -28,7 +28,7 @@ class Param:
     unit: str
     meaning: str
     kind: str = "real"   # real | int | str | bool
-    bounds: str = "nonneg"  # nonneg | pos | unit_open (0,1) | unit_closed [0,1] | any | int>=K
+    bounds: str = "nonneg"  # nonneg | pos | unit_open (0,1) | unit_closed [0,1] | any | int>=K | int:lo:hi
     group: str = "model"
     depends: str = ""    # name of the reading that selects the default (if default is a dict)
     choices: tuple = ()  # for kind == "str"
@@ -148,13 +148,14 @@ PARAMS = [
     Param("delta_m0", 3.0, "1/min", "dissociation rate of bound myosin-II", bounds="pos"),
     Param("a_opt", 40.0, "uM", "optimal F-actin concentration for myosin binding", bounds="pos"),
     # integrins, eqs. (dtcf)-(dtcsa)
-    Param("c_f0", 50.0, "1/um^2", "free integrin reservoir at the tips (Dirichlet value)"),
+    Param("c_f0", 50.0, "1/um^2", "free integrin reservoir at the tips (Dirichlet value)", bounds="pos"),
     Param("D_f", 0.5, "um^2/min", "free integrin diffusivity", bounds="pos"),
-    Param("Adh0", 3.0, "1", "available substrate sites per integrin (alpha^+ = gamma^+ = Adh0 alpha)"),
-    Param("Talin", 0.0125, "1", "F-actin association factor (beta0^+ = delta0^+ = alpha Talin)"),
+    Param("Adh0", 3.0, "1", "available substrate sites per integrin (alpha^+ = gamma^+ = Adh0 alpha)",
+          bounds="pos"),
+    Param("Talin", 0.0125, "1", "F-actin association factor (beta0^+ = delta0^+ = alpha Talin)", bounds="pos"),
     Param("Fifactor", 50.0, "1", "focal complex factor (beta0^- = alpha/Fifactor)", bounds="pos"),
     Param("Fefactor", 50.0, "1", "focal adhesion factor (gamma0^- = alpha/Fefactor)", bounds="pos"),
-    Param("alpha", 5.0, "1/min", "integrin base rate (alpha^- = delta^- = alpha)"),
+    Param("alpha", 5.0, "1/min", "integrin base rate (alpha^- = delta^- = alpha)", bounds="pos"),
     Param("rho_beta", 11.7, "1/(Pa um)", "Bell rupture coefficient, F-actin link"),
     Param("rho_gamma", 11.7, "1/(Pa um)", "Bell rupture coefficient, substrate link"),
     # mechanics, eqs. (Stokes), (Darcy), (Stress)-(Swelling)
@@ -166,7 +167,8 @@ PARAMS = [
     Param("kappa", {"text": 1.0, "table": 0.5}, "1", "cortical slip parameter (default from -cell_kappa_reading)",
           bounds="unit_closed", depends="kappa"),
     Param("varphi", 2.0, "Pa min/um^2", "network-solvent drag coefficient (full model)"),
-    Param("Phi0", 0.02, "Pa min", "friction per actin-substrate bound integrin (Phi = Phi0 c_sa theta)"),
+    Param("Phi0", 0.02, "Pa min", "friction per actin-substrate bound integrin (Phi = Phi0 c_sa theta)",
+          bounds="pos"),
     Param("Phi_u_coef", 6.0, "Pa min/um^2", "membrane friction per unit Adh0 (Phi_u = Adh0 Phi_u_coef; full model)"),
     Param("L", 10.0, "um", "fragment length", bounds="pos"),
     # tip (Sec. 3 boundary pressures; Sec. 4.2 text), full model
@@ -187,7 +189,7 @@ PARAMS = [
     # --- configuration and numerics -------------------------------------------------
     Param("model", "simplified", "", "configuration: simplified (Sec. 4.3) | full (Sec. 4.2)",
           kind="str", group="run", choices=("simplified", "full")),
-    Param("N", 100, "", "number of finite-volume cells on [0, L]", kind="int", bounds="int>=8",
+    Param("N", 100, "", "number of finite-volume cells on [0, L]", kind="int", bounds="int:8:1000000",
           group="numerics"),
     Param("upwind_eps", 0.0, "um/min", "smoothing of |w| in upwind fluxes (0: exact upwind)",
           group="numerics"),
@@ -213,10 +215,14 @@ PARAMS = [
           bounds="unit_closed", group="protocol", depends="pulse_region"),
     Param("stim_poly", 0.0, "1", "continuous one-sided stimulus: p^f + p^c at the left tip x (1 + s)",
           bounds="any", group="protocol"),
-    Param("restart", "", "", "start from the last record of this HDF5 run file (same model and N)",
+    Param("restart", "", "", "continue the run of this HDF5 run file (same model and grid) from its last record",
           kind="str", group="run"),
+    Param("restart_time", -1.0, "min", "restart from the record at this time instead of the last one (<0: the last)",
+          bounds="any", group="run"),
     Param("output", "", "", "HDF5 output file (default runs/<options-file-stem or model>.h5)",
           kind="str", group="output"),
+    Param("overwrite", False, "", "replace existing files that are not outputs of this same run "
+          "(never the restart source)", kind="bool", group="output"),
     Param("output_dt", 1.0, "min", "output interval", bounds="pos", group="output"),
     Param("progress", 2.0, "s", "wall-clock interval of progress lines (0: off)", group="output"),
     Param("steady_tol", 0.0, "1/min", "stop when max |dU/dt|/scale < tol on 2 consecutive steps (0: off)",
@@ -246,6 +252,15 @@ PARAMS = [
     Param("cont_stability", True, "", "leading eigenvalues at each point (shift-invert Arnoldi)", kind="bool",
           group="continuation"),
     Param("cont_out", "", "", "output stem (default runs/cont_<param>)", kind="str", group="continuation"),
+    # --- `petsccell convergence` ---------------------------------------------------
+    Param("refine", "", "", "cell numbers of the space refinement series, e.g. 100,200,400,800", kind="str",
+          group="convergence"),
+    Param("refine_time", "", "", "time refinement series at the options' N: by TS tolerance (tol) or fixed step (dt)",
+          kind="str", group="convergence", choices=("", "tol", "dt")),
+    Param("refine_time_values", "", "", "tolerances (tol; default 1e-3,...,1e-7) or steps in min (dt) of the "
+          "time series", kind="str", group="convergence"),
+    Param("refine_out", "", "", "output stem of the tables and figure (default runs/convergence_<stem>)",
+          kind="str", group="convergence"),
 ]
 PARAM_BY_NAME = {p.name: p for p in PARAMS}
 
@@ -282,7 +297,13 @@ def _check_bounds(p: Param, v):
     if b.startswith("int>="):
         k = int(b[5:])
         if v < k:
-            raise ParamError(f"-cell_{p.name} = {v} is too small: at least {k} cells are needed")
+            raise ParamError(f"-cell_{p.name} = {v} must be at least {k} ({p.meaning})")
+    if b.startswith("int:"):               # int:lo:hi, the number of cells
+        lo, hi = (int(x) for x in b[4:].split(":"))
+        if v < lo:
+            raise ParamError(f"-cell_{p.name} = {v} is too small: at least {lo} cells are needed")
+        if v > hi:
+            raise ParamError(f"-cell_{p.name} = {v:g} is too large: at most {hi} cells (memory and index range)")
 
 
 class Params(SimpleNamespace):
@@ -330,7 +351,34 @@ def build(values: dict | None = None, readings: dict | None = None) -> Params:
     if values:
         raise ParamError(f"unknown parameter(s): {', '.join('-cell_' + k for k in values)}")
     derive(P)
+    check_perturbation(P)
     return P
+
+
+def check_perturbation(P):
+    """theta stays in (0, 1) under the initial perturbation theta* (1 + A sin s + B cos s),
+    s = pi (y/L - 1/2) at the cell centres: the factor is positive, and (perturbation at
+    t = 0) theta* times its maximum is below 1.  Raises ParamError naming the options."""
+    A, B = P.perturb_amp, P.perturb_sym
+    if A == 0.0 and B == 0.0:
+        return
+    import numpy as np
+    s = np.pi * ((np.arange(P.N) + 0.5) / P.N - 0.5)
+    fac = 1.0 + A * np.sin(s) + B * np.cos(s)
+    opts = f"-cell_perturb_amp {A:g}, -cell_perturb_sym {B:g}"
+    if fac.min() <= 0.0:
+        raise ParamError(f"{opts}: the perturbation factor 1 + A sin + B cos reaches {fac.min():.3g} <= 0, "
+                         f"theta would leave (0, 1)")
+    if P.perturb_time > 0.0:
+        return
+    from .laws import assembly_equilibrium
+    try:
+        th = assembly_equilibrium(P)
+    except ValueError:
+        return                         # the model reports R without a zero itself
+    if th * fac.max() >= 1.0:
+        raise ParamError(f"{opts}: theta* = {th:.3g} times the perturbation factor {fac.max():.3g} is "
+                         f"{th * fac.max():.3g} >= 1, theta would leave (0, 1)")
 
 
 def with_values(P: Params, **values) -> Params:
@@ -410,6 +458,126 @@ def from_options(opts=None) -> Params:
     return build(values, readings)
 
 
+def _valid_key(t):
+    """PETSc's PetscOptionsValidKey: -name (or --name) starting with a letter, not a number."""
+    if not t or t[0] != "-":
+        return False
+    k = t[1:] if t.startswith("--") else t
+    if len(k) < 2 or not k[1].isalpha():
+        return False
+    return not _is_number(k)          # -inf, -nan are values
+
+
+def _line_tokens(line):
+    """The tokens of one options-file line as PETSc splits it: '#' starts a comment,
+    blanks separate, a token starting with a double quote runs to the next one."""
+    line = line.split("#", 1)[0].replace("\t", " ").replace("\r", " ").replace("\n", " ")
+    toks, i, n = [], 0, len(line)
+    while i < n:
+        if line[i] == " ":
+            i += 1
+            continue
+        if line[i] == '"':
+            j = line.find('"', i + 1)
+            j = n if j < 0 else j
+            toks.append(line[i + 1:j])
+            i = j + 1
+        else:
+            j = line.find(" ", i)
+            j = n if j < 0 else j
+            toks.append(line[i:j])
+            i = j
+    return toks
+
+
+def read_options_file(path, _stack=()):
+    """The option tokens of an options file, nested ``-options_file`` lines expanded, checked
+    with PETSc's rules (PetscOptionsInsertFile: one option and at most one value per line,
+    or ``alias -a -b``) so that a bad file is one clear line (ParamError) before PETSc
+    sees it.  Relative nested paths are taken from the working directory, as PETSc does."""
+    import os
+    where = os.path.realpath(path)
+    if where in _stack:
+        raise ParamError(f"options file '{path}' includes itself (via -options_file)")
+    if os.path.isdir(path):
+        raise ParamError(f"options file '{path}' is a directory")
+    try:
+        with open(path, "rb") as fh:
+            raw = fh.read()
+    except OSError as e:
+        raise ParamError(f"cannot read options file '{path}' ({e.strerror})") from None
+    if b"\0" in raw:
+        raise ParamError(f"options file '{path}' is not a text file")
+    try:
+        text = raw.decode("utf-8")
+    except UnicodeDecodeError:
+        raise ParamError(f"options file '{path}' is not UTF-8 text") from None
+    out = []
+    for ln, line in enumerate(text.splitlines(), 1):
+        toks = _line_tokens(line)
+        if not toks:
+            continue
+        at = f"options file '{path}' line {ln}"
+        if toks[0].lower() == "alias":
+            if len(toks) != 3 or not (_valid_key(toks[1]) and _valid_key(toks[2])):
+                raise ParamError(f"{at}: an alias line is 'alias -name -other'")
+            continue
+        if not _valid_key(toks[0]):
+            raise ParamError(f"{at}: '{toks[0][:40]}' is not an option (options start with '-' and a letter)")
+        if len(toks) > 1 and _valid_key(toks[1]):
+            raise ParamError(f"{at}: two options on one line ({toks[0]} {toks[1]})")
+        if len(toks) > 2:
+            raise ParamError(f"{at}: extra text '{toks[2][:40]}' after {toks[0]} {toks[1]}")
+        if toks[0] == "-options_file":
+            if len(toks) < 2:
+                raise ParamError(f"{at}: -options_file needs a file name")
+            try:
+                out += read_options_file(toks[1], _stack + (where,))
+            except ParamError as e:
+                raise ParamError(f"{e} (included from {at})") from None
+            continue
+        out += toks
+    return out
+
+
+def check_command_line_files(argv):
+    """Every ``-options_file`` of a command line (and the files they include) is readable
+    and well formed; raises ParamError with the first problem."""
+    for i, a in enumerate(argv):
+        if a == "-options_file":
+            if i + 1 >= len(argv) or argv[i + 1].startswith("-"):
+                raise ParamError("-options_file needs a file name")
+            read_options_file(argv[i + 1])
+
+
+# options of PETSc objects made after the set-up (output projection, steady solves,
+# eigenvalues, calibration, sub-solvers built at the first solve) or read at exit
+LATE_PREFIXES = ("output_", "init_fresh_", "output_fresh_", "steady_", "eig_", "calib_", "fieldsplit_",
+                 "redundant_", "sub_", "mg_", "options_left")
+
+
+def unused_options(opts=None, deferred=()):
+    """PETSc options that nothing has read (sorted), except those of objects made later
+    (``LATE_PREFIXES`` + ``deferred``) and viewers (read at the end of a solve)."""
+    if opts is None:
+        from petsc4py import PETSc
+        opts = PETSc.Options()
+    late = LATE_PREFIXES + tuple(deferred)
+    return sorted(k for k in opts.getAll() if not opts.used(k) and not k.startswith(late)
+                  and not k.endswith("view") and "_view_" not in k)
+
+
+def check_options_used(opts=None, deferred=()):
+    """Stop (ParamError, one line) on a PETSc option that nothing has read once the solvers
+    are set up: a misspelling such as -ts_max_tme stops the run before it starts.  Options
+    of objects made later are left to PETSc's own report at exit."""
+    left = unused_options(opts, deferred)
+    if left:
+        more = f" (and {len(left) - 1} more: " + ", ".join("-" + k for k in left[1:4]) + ")" if len(left) > 1 else ""
+        raise ParamError(f"PETSc option -{left[0]} is not used by anything petsccell sets up{more}: "
+                         "misspelled? ('petsccell -help' lists the options)")
+
+
 class TokenOptions:
     """A stand-in for the PETSc options database built from option tokens (``-name value``
     or flags), with nested ``-options_file``: lets one process build several parameter sets
@@ -422,14 +590,7 @@ class TokenOptions:
         self._add(list(tokens))
 
     def _read_file(self, path):
-        toks = []
-        try:
-            with open(path, encoding="utf-8") as fh:
-                for line in fh:
-                    toks += line.split("#", 1)[0].split()
-        except OSError as e:
-            raise ParamError(f"cannot read options file '{path}' ({e.strerror})") from None
-        self._add(toks)
+        self._add(read_options_file(path))
 
     def _add(self, toks):
         key = None
@@ -506,8 +667,9 @@ def help_text() -> str:
         groups.setdefault(p.group, []).append(p)
     titles = {"model": "Model parameters (tab:parameter and Sec. 4.2 text)", "run": "Run",
               "protocol": "Protocols (full model)", "numerics": "Numerics", "output": "Output",
-              "sweep": "petsccell sweep", "continuation": "petsccell continue (and solve)"}
-    for g in ("model", "run", "protocol", "numerics", "output", "sweep", "continuation"):
+              "sweep": "petsccell sweep", "continuation": "petsccell continue (and solve)",
+              "convergence": "petsccell convergence"}
+    for g in ("model", "run", "protocol", "numerics", "output", "sweep", "continuation", "convergence"):
         out.append("")
         out.append(titles[g] + ":")
         for p in groups[g]:

@@ -10,9 +10,27 @@ from __future__ import annotations
 import numpy as np
 
 
+def run_summary(path):
+    """{'run_id', 'n'} of a run file; OutputError (one line) if it is not a complete petsccell
+    run file with at least one record."""
+    from .files import OutputError, open_run
+    with open_run(path) as f:
+        if "t" not in f or "fields" not in f:
+            raise OutputError(f"'{path}' is not a petsccell run file (no /t or /fields)")
+        n = len(f["t"])
+        if n == 0:
+            raise OutputError(f"'{path}' holds no records (the run stopped before its first output)")
+        rid = f.attrs.get("run_id", "")
+        rid = rid.decode() if isinstance(rid, bytes) else str(rid)
+        if not rid:        # a file of an earlier version: its figures belong to the file
+            import os
+            rid = "file:" + os.path.realpath(path)
+        return {"run_id": rid, "n": n}
+
+
 def _load(path, index=-1):
-    import h5py
-    with h5py.File(path, "r", swmr=True) as f:
+    from .files import open_run
+    with open_run(path) as f:
         d = {"t": f["t"][:], "v_b": f["v_b"][:], "x": f["x"][:], "x_faces": f["x_faces"][:],
              "fields": {k: f["fields"][k][index] for k in f["fields"]},
              "F": f["force/F"][index] if "force/F" in f else None,
@@ -24,7 +42,7 @@ def _load(path, index=-1):
     return d
 
 
-def plot_run(path, png, index=-1):
+def plot_run(path, png, index=-1, run_id=""):
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
@@ -90,12 +108,14 @@ def plot_run(path, png, index=-1):
 
     fig.suptitle(d["title"][:150], fontsize=7)
     fig.tight_layout()
-    fig.savefig(png, dpi=110)
+    from .files import png_metadata
+    meta = png_metadata(run_id, path) if png.lower().endswith(".png") else None
+    fig.savefig(png, dpi=110, metadata=meta)
     plt.close(fig)
     return png
 
 
 def vb_series(path):
-    import h5py
-    with h5py.File(path, "r", swmr=True) as f:
+    from .files import open_run
+    with open_run(path) as f:
         return np.asarray(f["t"][:]), np.asarray(f["v_b"][:])

@@ -23,6 +23,52 @@ class SimulationError(RuntimeError):
     """A run that cannot go on (diverged solver, non-finite state): one line, exit 3."""
 
 
+# PETSc error codes that, while the solvers are set up, mean a bad option value or type:
+# ARG_WRONGSTATE, ARG_WRONG, ARG_OUTOFRANGE, UNKNOWN_TYPE, MISSING_FACTOR
+BAD_INPUT_CODES = {56, 62, 63, 86, 92}
+
+
+def petsc_message(e):
+    """One line from a PETSc error: its code and the innermost message."""
+    lines = [l.split("] ", 1)[-1].strip() for l in str(e).splitlines()]
+    msgs = [l for l in lines if l and "() at " not in l and not l.startswith("See ")
+            and not l.startswith("error code")]
+    msg = msgs[-1].rstrip(").") if msgs else "unknown"
+    return f"PETSc error {getattr(e, 'ierr', '?')}: {msg}"
+
+
+def snes_reason(r):
+    """'DIVERGED_LINE_SEARCH' etc. for a SNES converged reason."""
+    names = {v: k for k, v in vars(PETSc.SNES.ConvergedReason).items() if not k.startswith("_")}
+    return f"ended with {names.get(r, r)}"
+
+
+def ts_failure(ts, reason):
+    """Why the time integration stopped, at what model time, in one line."""
+    t, dt = ts.getTime(), ts.getTimeStep()
+    snes = ts.getSNES()
+    if reason == -1:
+        why = (f"the Newton solve of a step failed {ts.getSNESFailures()} times (last: "
+               f"{snes_reason(snes.getConvergedReason())[10:]}); -ts_max_snes_failures is the limit")
+    elif reason == -2:
+        why = f"steps were rejected {ts.getStepRejections()} times (-ts_max_reject)"
+    elif reason == -3:
+        why = "a linear solve failed"
+    else:
+        why = f"TS reason {reason}"
+    return f"time integration failed at t = {t:.6g} min (step size {dt:.3g} min): {why}"
+
+
+def bad_input(e):
+    """A PETSc error met while setting up: a ValueError (exit 2) if its code says bad option
+    input, else the error itself."""
+    if getattr(e, "ierr", 0) in BAD_INPUT_CODES:
+        return ValueError("bad PETSc option: " + petsc_message(e))
+    return e
+
+
+MAX_RECORDS = 1_000_000
+
 STATS = ("wall_time", "steps", "rejected_steps", "snes_failures", "newton_its", "linear_its",
          "residual_evals", "jacobian_evals", "final_t", "final_v_b", "n_outputs")
 
@@ -45,6 +91,8 @@ class Simulation:
         self.prefix = options_prefix
         self.failure = None
         self.records = []          # (t, v_b) in memory, for summaries/tests
+        self.before_run = None     # callable(sim, ts) after set-up, before the first record
+        self.steps_done = 0        # completed time steps (set-up errors come before the first)
         self.diag = {}             # scalar diagnostics per record (rank 0)
 
     # --------------------------------------------------------------- solvers ----
@@ -113,9 +161,15 @@ class Simulation:
     # -------------------------------------------------------------------- run ----
     def run(self, X=None):
         m = self.model
-        ts = self.make_ts()
-        if X is None:
-            X = self.initial()
+        try:
+            ts = self.make_ts()
+            if X is None:
+                X = self.initial()
+        except PETSc.Error as e:
+            raise bad_input(e) from None
+        self.check_records(ts)
+        if self.before_run is not None:      # the CLI's checks and banner, before anything is written
+            self.before_run(self, ts)
         self.writer = None
         rank0 = self.comm.getRank() == 0
         if self.output and rank0:
@@ -136,14 +190,16 @@ class Simulation:
         # integrate segment by segment so that steps land on the protocol switch times
         try:
             self._integrate(ts, X)
-        except BaseException:
+        except BaseException as e:
             if self.writer is not None:      # keep what was computed (Ctrl-C, PETSc errors)
                 self.writer.close()
+            if isinstance(e, PETSc.Error) and self.steps_done == 0:
+                raise bad_input(e) from None   # e.g. a solver package that is not there
             raise
         reason = ts.getConvergedReason()
         stats = self.stats(ts, X)
         if self.failure is None and reason < 0:
-            self.failure = f"time integration failed at t = {ts.getTime():.6g} min: TS reason {reason}"
+            self.failure = ts_failure(ts, reason)
         # record the final state if it is past the last output time
         if self.failure is None and self.records and ts.getTime() > self.records[-1][0] + 1e-12:
             self._write(ts.getTime(), X)
@@ -175,6 +231,14 @@ class Simulation:
                     self.failure = f"no consistent state after the switch at t = {tb:g} min"
                     break
         ts.setMaxTime(t_end)
+
+    def check_records(self, ts):
+        """At most MAX_RECORDS output records (a tiny -cell_output_dt would write for ever)."""
+        span = ts.getMaxTime() - ts.getTime()
+        n = span / self.P.output_dt if span > 0 else 0.0
+        if n > MAX_RECORDS:
+            raise ValueError(f"-cell_output_dt {self.P.output_dt:g} gives {n:.3g} records from t = {ts.getTime():g} "
+                             f"to {ts.getMaxTime():g} min; at most {MAX_RECORDS} are written: raise -cell_output_dt")
 
     def stats(self, ts, X):
         g = m_globals = self.model._globals(X)
@@ -227,6 +291,7 @@ class Simulation:
                 ts.setConvergedReason(PETSc.TS.ConvergedReason.CONVERGED_USER)
         X.copy(self._Xprev)
         self._tprev = t
+        self.steps_done += 1
         if self.failure is not None:
             ts.setConvergedReason(PETSc.TS.ConvergedReason.CONVERGED_USER)
 
@@ -242,8 +307,11 @@ class Simulation:
                 # BDF interpolation of the differential unknowns, then the algebraic ones
                 # (v~, v_b) projected back onto the constraints at that time
                 ts.interpolate(self._next_out, self._Y)
-                if self.model.solve_algebraic(self._next_out, self._Y, prefix="output_", lag=5) < 0:
-                    self.failure = f"projection of the output state at t = {self._next_out:g} min failed"
+                r = self.model.solve_algebraic(self._next_out, self._Y, prefix="output_", lag=5)
+                if r < 0:
+                    self.failure = (f"the state at t = {self._next_out:g} min (interpolated between steps) has no "
+                                    f"consistent flow: Newton on the algebraic equations {snes_reason(r)} "
+                                    f"(step size {ts.getTimeStep():.3g} min at t = {t:.6g} min)")
                     return
                 self._write(self._next_out, self._Y)
             self._next_out += P.output_dt

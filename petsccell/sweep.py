@@ -8,9 +8,15 @@ is solved by group i mod G on its sub-communicator.  Each point is a transient r
 steady criterion (defaults for sweeps: -cell_steady_tol 1e-8, -cell_t_final 20000 unless
 given), optionally polished by a direct steady (travelling-wave) solve with its leading
 eigenvalues (``-cell_sweep_polish``).  The group's first rank writes each
-point's result atomically to <out>/points/<i>.json as soon as it is done, so a killed
-sweep loses at most the points in progress, and a restarted one skips the points already
-there.  Rank 0 then writes <out>/sweep.csv, <out>/sweep.h5 and <out>/sweep.png.
+point's result atomically to <out>/points/<key>.json as soon as it is done, where key is
+the hash of the point's full configuration (model, every parameter value and reading,
+the result-relevant PETSc options, the petsccell version, the polish flag) and the
+configuration is stored beside the row.  A rerun -- resumed after a kill, or with other
+values, options or model in the same directory -- reuses exactly the points whose stored
+configuration equals the new one and says how many matched; a killed sweep loses at
+most the points in progress.  Rank 0 then writes <out>/sweep.csv, <out>/sweep.h5 and
+<out>/sweep.png for the values of this command (points of other configurations stay in
+points/).
 """
 from __future__ import annotations
 
@@ -66,7 +72,7 @@ def _point_params(P, value):
     return prm.with_values(P, **extra)
 
 
-def solve_point(P, index, value, comm, save_path=None):
+def solve_point(P, index, value, comm, save_path=None, run_id=""):
     """One point: transient to the steady criterion, then (optionally) the direct steady
     solve and its eigenvalues.  Returns the result row (a dict); never raises for a failed
     point (status 'failed' with the message)."""
@@ -77,7 +83,7 @@ def solve_point(P, index, value, comm, save_path=None):
     row.update(index=index, value=value, status="ok", message="")
     try:
         Q = _point_params(P, value)
-        sim = Simulation(Q, comm=comm, output=save_path)
+        sim = Simulation(Q, comm=comm, output=save_path, attrs={"run_id": run_id} if run_id else None)
         st = sim.run()
         X = sim.X
         row.update(v_b=st["final_v_b"], steady=bool(sim.steady), t_end=st["final_t"], steps=st["steps"],
@@ -102,39 +108,110 @@ def solve_point(P, index, value, comm, save_path=None):
     return row
 
 
-def _point_file(out, i):
-    return os.path.join(out, "points", f"{i:04d}.json")
+def point_config(P, value):
+    """(parameter set, configuration) of one sweep point: everything that determines its row
+    (petsccell.files.run_config of the point's parameters, plus the polish flag)."""
+    from . import files
+    Q = _point_params(P, value)
+    cfg = files.run_config(Q, "sweep-point")
+    cfg["polish"] = bool(P.sweep_polish)
+    return Q, cfg
+
+
+def _point_file(out, key, ext=".json"):
+    return os.path.join(out, "points", key + ext)
+
+
+def load_point(out, key, cfg):
+    """(row, problem): the stored row of the point with this key if its stored configuration
+    is this one; problem names a file that exists but cannot be used."""
+    path = _point_file(out, key)
+    if not os.path.exists(path):
+        return None, None
+    try:
+        with open(path) as fh:
+            d = json.load(fh)
+        row = d["row"]
+        stored = d["config"]
+    except (OSError, ValueError, KeyError, TypeError) as e:
+        return None, f"point file {path} is unreadable ({type(e).__name__}): recomputed"
+    if stored != json.loads(json.dumps(cfg, default=str)):
+        return None, f"point file {path} holds another configuration: recomputed"
+    return row, None
+
+
+def dry_setup(P, values, comm):
+    """Set up the solvers of the first point once (collective over comm): bad PETSc options
+    and types stop the sweep before any point is computed, and the options file's -ts_*
+    settings are read even when every point is already stored."""
+    from .run import Simulation, bad_input
+    Q = _point_params(P, values[0])
+    sim = Simulation(Q, comm=comm)
+    try:
+        sim.make_ts()
+    except PETSc.Error as e:
+        raise bad_input(e) from None
+    prm.check_options_used()
 
 
 def run_sweep(P, argv, log=print):
-    """The sweep driver (collective over COMM_WORLD).  Returns the merged rows on rank 0."""
+    """The sweep driver (collective over COMM_WORLD).  Returns the merged rows on rank 0.
+
+    Each point is stored as points/<key>.json with key = the hash of its configuration
+    (petsccell.files.run_config) and the configuration itself beside the row; a point is
+    reused only if its stored configuration equals the current one."""
+    from . import files
     world = PETSc.COMM_WORLD
     mpi = world.tompi4py()
+    if "output" in P.explicit:
+        raise prm.ParamError("sweep writes its results to -cell_sweep_out DIR (each point's run file with "
+                             "-cell_sweep_save): -cell_output is not used")
     values = sweep_values(P)
     out = P.sweep_out or os.path.join("runs", f"sweep_{P.sweep}")
+    msg = None
+    if world.getRank() == 0:
+        try:
+            files.claim_dir(out, P.overwrite)
+            os.makedirs(os.path.join(out, "points"), exist_ok=True)
+        except ValueError as e:
+            msg = str(e)
+    msg = mpi.bcast(msg, root=0)
+    if msg:
+        raise files.OutputError(msg)
+    configs = [point_config(P, v)[1] for v in values]
+    keys = [files.config_hash(c) for c in configs]
     ng = P.sweep_groups or world.getSize()
     ng = max(1, min(ng, world.getSize(), len(values)))
     color = world.getRank() % ng
     sub = mpi.Split(color, world.getRank())
     comm = PETSc.Comm(sub)
+    dry_setup(P, values, comm)
+    todo = None
     if world.getRank() == 0:
-        os.makedirs(os.path.join(out, "points"), exist_ok=True)
-        with open(os.path.join(out, "sweep.json"), "w") as fh:
-            json.dump({"param": P.sweep, "values": values, "command_line": " ".join(argv)}, fh, indent=1)
-        done = sum(os.path.exists(_point_file(out, i)) for i in range(len(values)))
-        log(f"petsccell sweep {P.sweep}: {len(values)} points on {ng} group(s) of ranks, {done} already done; "
+        files.write_json_atomic(os.path.join(out, files.SWEEP_MARKER),
+                                {"param": P.sweep, "values": values, "keys": keys, "command_line": " ".join(argv)})
+        todo, problems = [], []
+        for i, (k, c) in enumerate(zip(keys, configs)):
+            row, problem = load_point(out, k, c)
+            if problem:
+                problems.append(problem)
+            if row is None and k not in keys[:i]:
+                todo.append(i)
+        log(f"petsccell sweep {P.sweep}: {len(values)} points on {ng} group(s) of ranks; "
+            f"{len(values) - len(todo)} match stored points (same configuration), {len(todo)} to compute; "
             f"results in {out}/")
+        for p in problems:
+            log("  " + p)
+    todo = mpi.bcast(todo, root=0)
     mpi.Barrier()
-    for i, val in enumerate(values):
-        if i % ng != color or os.path.exists(_point_file(out, i)):
+    for n, i in enumerate(todo):
+        if n % ng != color:
             continue
-        save = os.path.join(out, "points", f"{i:04d}.h5") if P.sweep_save else None
-        row = solve_point(P, i, val, comm, save)
+        val, key = values[i], keys[i]
+        save = _point_file(out, key, ".h5") if P.sweep_save else None
+        row = solve_point(P, i, val, comm, save, run_id=key)
         if sub.Get_rank() == 0:
-            tmp = _point_file(out, i) + ".part"
-            with open(tmp, "w") as fh:
-                json.dump(row, fh)
-            os.replace(tmp, _point_file(out, i))
+            files.write_json_atomic(_point_file(out, key), {"key": key, "config": configs[i], "row": row})
             msg = (f"v_b = {row['v_b']:+.6e} um/min" + (" (steady)" if row["steady"] else " (not steady)")
                    if row["status"] == "ok" else f"FAILED: {row['message']}")
             print(f"  [group {color}] point {i + 1}/{len(values)}: {P.sweep} = {val:.6g}: {msg}  "
@@ -144,9 +221,11 @@ def run_sweep(P, argv, log=print):
     rows = None
     if world.getRank() == 0:
         rows = []
-        for i in range(len(values)):
-            with open(_point_file(out, i)) as fh:
-                rows.append(json.load(fh))
+        for i, (k, c) in enumerate(zip(keys, configs)):
+            row, problem = load_point(out, k, c)
+            if row is None:
+                raise files.OutputError(f"point {i + 1} ({P.sweep} = {values[i]:g}): {problem or 'not written'}")
+            rows.append(dict(row, index=i, value=values[i]))
         write_tables(out, P, rows, argv)
     return rows
 
