@@ -74,8 +74,16 @@ def main(argv=None):
     from . import params
     try:
         params.check_command_line_files(argv)
-    except params.ParamError as e:
-        return _err(str(e))
+        tokens = params.TokenOptions(argv)
+        if not want_help:         # bad -cell_ values are refused before PETSc (and MPI) start
+            params.from_options(tokens)
+        restart = tokens.getString("cell_restart")
+        if restart:               # so is a truncated or foreign restart file
+            from .files import check_hdf5
+            check_hdf5(restart, "restart file")
+    except ValueError as e:
+        first = os.environ.get("OMPI_COMM_WORLD_RANK", os.environ.get("PMI_RANK", "0")) == "0"
+        return _err(str(e)) if first else 2
 
     first_rank = os.environ.get("OMPI_COMM_WORLD_RANK", os.environ.get("PMI_RANK", "0")) == "0"
     if want_help and first_rank:    # petsccell's own options first (PETSc prints its own at init)

@@ -6,7 +6,9 @@ Contract (later issues and users rely on it):
   /fields/<name> (n, N) for each cell field; /fields/v (n, N+1) on the faces
   /force/F (n, N+1) traction Phi0 c_sa theta v_c on the faces, Pa/um; /force/F_c (n, N) Pa um
   /diagnostics/<name> (n,) scalar diagnostics (force_balance, actin_mass, ...)
-  /run/finished (0/1), /run/stats (k,) with names in its attribute 'names'
+  /run/finished (1 only for a run that reached its end), /run/status 'running' | 'finished' |
+      'failed' | 'interrupted', /run/reason (one line: why it ended), /run/t_end (min),
+      /run/stats (k,) with names in its attribute 'names'
   root attributes: every parameter value, the readings, units, versions, command line.
 Records are written and flushed at least once a second of wall time (and every 256
 records); the file is in SWMR mode, so a killed run leaves a readable file holding every
@@ -19,6 +21,19 @@ import os
 import time
 
 import numpy as np
+
+
+STATUS_LEN, REASON_LEN = 16, 600
+
+
+def run_status(f):
+    """(status, reason, t_end) of an open run file; files of earlier versions say only
+    'finished' or 'unknown'."""
+    if "run/status" in f:
+        dec = lambda k: bytes(f[k][()]).decode("utf-8", "replace").strip()
+        return dec("run/status"), dec("run/reason"), float(f["run/t_end"][()])
+    fin = int(f["run/finished"][()]) if "run/finished" in f else 0
+    return ("finished" if fin else "unknown"), "", float("nan")
 
 
 class RunWriter:
@@ -46,6 +61,10 @@ class RunWriter:
             self._mk(name, shape, unit)
         self.diag_names = list(model.diagnostic_layout())
         self.f.create_dataset("run/finished", data=np.int64(0))
+        # how the run ended (SWMR allows no new objects later: made now, filled by finish)
+        self.f.create_dataset("run/status", data=np.bytes_("running".ljust(STATUS_LEN)), dtype=f"S{STATUS_LEN}")
+        self.f.create_dataset("run/reason", data=np.bytes_("".ljust(REASON_LEN)), dtype=f"S{REASON_LEN}")
+        self.f.create_dataset("run/t_end", data=np.float64(np.nan))
         self.stats_names = list(stats_names)
         st = self.f.create_dataset("run/stats", data=np.full(len(self.stats_names), np.nan))
         st.attrs["names"] = json.dumps(self.stats_names)
@@ -89,10 +108,15 @@ class RunWriter:
         self.f.flush()
         self._last = time.perf_counter()
 
-    def finish(self, stats):
+    def finish(self, stats, status="finished", reason="", t=np.nan):
+        """Flush, then say how the run ended: /run/status 'finished' (with /run/finished = 1),
+        'failed' or 'interrupted', /run/reason one line, /run/t_end the model time."""
         self.flush()
         self.f["run/stats"][...] = np.array([stats.get(k, np.nan) for k in self.stats_names], dtype=float)
-        self.f["run/finished"][()] = 1
+        self.f["run/status"][()] = np.bytes_(status.encode()[:STATUS_LEN])
+        self.f["run/reason"][()] = np.bytes_(reason.encode("utf-8", "replace")[:REASON_LEN])
+        self.f["run/t_end"][()] = float(t)
+        self.f["run/finished"][()] = 1 if status == "finished" else 0
         self.f.flush()
 
     def close(self):

@@ -191,11 +191,20 @@ class Simulation:
         try:
             self._integrate(ts, X)
         except BaseException as e:
-            if self.writer is not None:      # keep what was computed (Ctrl-C, PETSc errors)
+            err = e
+            if isinstance(e, PETSc.Error):
+                if self.steps_done == 0 and isinstance(bad_input(e), ValueError):
+                    err = bad_input(e)         # e.g. a solver package that is not there
+                else:
+                    err = SimulationError(f"time integration failed at t = {ts.getTime():.6g} min (step size "
+                                          f"{ts.getTimeStep():.3g} min): {petsc_message(e)}")
+            if self.writer is not None:      # keep what was computed, and say why it ended
+                status = "interrupted" if isinstance(e, KeyboardInterrupt) else "failed"
+                self.writer.finish({}, status=status, reason=str(err) or type(err).__name__, t=ts.getTime())
                 self.writer.close()
-            if isinstance(e, PETSc.Error) and self.steps_done == 0:
-                raise bad_input(e) from None   # e.g. a solver package that is not there
-            raise
+            if err is e:
+                raise
+            raise err from None
         reason = ts.getConvergedReason()
         stats = self.stats(ts, X)
         if self.failure is None and reason < 0:
@@ -205,7 +214,11 @@ class Simulation:
             self._write(ts.getTime(), X)
         stats["n_outputs"] = len(self.records)
         if self.writer is not None:
-            self.writer.finish(stats)
+            if self.failure:
+                self.writer.finish(stats, status="failed", reason=self.failure, t=ts.getTime())
+            else:
+                why = "steady state reached" if self.steady else "final time reached"
+                self.writer.finish(stats, status="finished", reason=why, t=ts.getTime())
             self.writer.close()
         self.X = X
         self.stats_ = stats

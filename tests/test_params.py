@@ -59,7 +59,14 @@ def test_from_options_parses_and_marks_read():
 
 @pytest.mark.parametrize("kw,match", [
     (dict(D_f="-1"), "must be > 0"),
-    (dict(alpha="-5"), "must be >= 0"),
+    (dict(k_on="-5"), "must be >= 0"),
+    (dict(alpha="0"), "must be > 0"),
+    (dict(Adh0="0"), "must be > 0"),
+    (dict(N="1e12"), "at most 1000000 cells"),
+    (dict(N="3000000000"), "at most 1000000 cells"),
+    (dict(cont_points="1"), r"must be at least 2 \(largest number of points\)"),
+    (dict(perturb_amp="20"), "perturbation factor"),
+    (dict(perturb_sym="30"), r"theta would leave \(0, 1\)"),
     (dict(L="0"), "must be > 0"),
     (dict(theta_in="1.2"), r"\(0, 1\)"),
     (dict(kappa="1.5"), r"\[0, 1\]"),

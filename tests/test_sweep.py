@@ -61,18 +61,51 @@ def test_killed_and_resumed_sweep_gives_the_same_table(tmp_path):
     assert 1 <= len(done) < 6                              # killed in the middle
     r = run_cli(ARGS + vals + ["-cell_sweep_out", str(out)])
     assert r.returncode == 0, r.stderr
-    assert f"{len(done)} already done" in r.stdout
+    assert f"{len(done)} match stored points (same configuration), {6 - len(done)} to compute" in r.stdout
     same_tables(table(tmp_path / "ref"), table(out))
 
 
+def test_sweep_reuses_a_point_only_for_the_same_configuration(tmp_path):
+    """Item 1: points were stored by index, so a rerun with another -cell_Arp0, other values
+    or a corrupt point file showed stale numbers under the new command line."""
+    out = tmp_path / "sw"
+    base = ["sweep", "-cell_N", "16", "-cell_t_final", "60", "-cell_output_dt", "30", "-cell_perturb_amp", "0.3",
+            "-cell_sweep_polish", "false", "-cell_sweep", "Adh0", "-cell_sweep_out", str(out)]
+
+    def sweep(*extra, matched, todo):
+        r = run_cli(base + list(extra))
+        assert r.returncode == 0, r.stderr
+        assert f"{matched} match stored points (same configuration), {todo} to compute" in r.stdout, r.stdout
+        return r, {float(row["Adh0"]): float(row["v_b"]) for row in table(out)}
+
+    _, a = sweep("-cell_sweep_values", "1,3", matched=0, todo=2)
+    _, b = sweep("-cell_sweep_values", "1,3", "-cell_Arp0", "5", matched=0, todo=2)
+    assert all(abs(b[k] - a[k]) > 1e-3 * abs(a[k]) for k in a)          # really recomputed
+    _, c = sweep("-cell_sweep_values", "3,10", matched=1, todo=1)
+    assert c[3.0] == a[3.0] and list(c) == [3.0, 10.0]
+    # a corrupt point file is named and recomputed, not counted as done
+    pts = out / "points"
+    victim = next(p for p in pts.glob("*.json") if '"Adh0": 1.0' in p.read_text() and '"Arp0": 10.0' in p.read_text())
+    victim.write_text('{"key": "trunc')
+    r, d = sweep("-cell_sweep_values", "1,3", matched=1, todo=1)
+    assert str(victim) in r.stdout and "unreadable" in r.stdout
+    assert d == a
+
+
 @pytest.mark.parametrize("args,msg", [
+    (["-cell_sweep", "Adh0", "-cell_sweep_values", "1,2", "-cell_output", "x.h5"], "-cell_output is not used"),
+    (["-cell_sweep", "Adh0", "-cell_sweep_values", "1,2", "-cell_sweep_out", "FILE"], "is a file, not a directory"),
     (["-cell_sweep", "Adh0"], "exactly one of"),
     (["-cell_sweep", "Adhesion", "-cell_sweep_values", "1,2"], "not a real model parameter"),
     (["-cell_sweep", "Adh0", "-cell_sweep_values", "1,x"], "cannot read the sweep values"),
     (["-cell_sweep", "D_f", "-cell_sweep_values", "1,-2"], "must be > 0"),
 ])
 def test_bad_sweep_input(args, msg, tmp_path):
-    r = run_cli(["sweep", *args, "-cell_sweep_out", str(tmp_path / "s")])
+    (tmp_path / "FILE").write_text("x")
+    args = [str(tmp_path / "FILE") if a == "FILE" else a for a in args]
+    if "-cell_sweep_out" not in args:
+        args += ["-cell_sweep_out", str(tmp_path / "s")]
+    r = run_cli(["sweep", *args])
     assert r.returncode == 2
     lines = [l for l in r.stderr.splitlines() if l.strip()]
     assert len(lines) == 1 and msg in lines[0], r.stderr
