@@ -36,10 +36,11 @@ def start_state(P):
     if P.restart:
         from .output import read_state
         m = make(P, PETSc.COMM_WORLD)
-        f, g = read_state(P.restart, m)
+        f, g = read_state(P.restart, m, P.restart_time)
         X = m.createGlobalVec()
         m.scatter(f, g, X)
-        _say(f"start: the last record of {P.restart}")
+        _say(f"start: the record at t = {P.restart_time:g} min of {P.restart}" if P.restart_time >= 0
+             else f"start: the last record of {P.restart}")
         # no time integration from a restart: the options file's -ts_* settings are
         # legitimately unused here; mark them read so PETSc does not warn about them
         opts = PETSc.Options()

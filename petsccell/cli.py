@@ -125,7 +125,7 @@ def _quiet(code):
 def _run(P, argv, rank):
     from petsc4py import PETSc
     from . import files, params
-    from .run import Simulation, SimulationError, run_attributes
+    from .run import Interrupted, Simulation, SimulationError, install_stop_handlers, run_attributes
     out = P.output or _default_output(argv, P)
     cfg = files.run_config(P, "run")
     run_id = files.config_hash(cfg)
@@ -157,7 +157,12 @@ def _run(P, argv, rank):
         attrs.update(run_id=run_id, run_config=json.dumps(cfg, sort_keys=True))
         sim = Simulation(P, output=out, attrs=attrs)
         sim.before_run = banner
+        install_stop_handlers()
         stats = sim.run()
+    except Interrupted as e:
+        print(f"petsccell: {e}; {out} holds every record up to it (/run/status 'interrupted')",
+              file=sys.stderr) if rank == 0 else None
+        return _quiet(128 + e.signum)
     except (params.ParamError, ValueError) as e:   # bad input, or e.g. R(theta) without a zero
         return _err(str(e)) if rank == 0 else _quiet(2)
     except SimulationError as e:
@@ -168,6 +173,8 @@ def _run(P, argv, rank):
         return _err(f"interrupted; {out} holds the records written so far", 130)
     if rank == 0:
         _summary(sim, stats, out)
+        if P.restart:
+            print(f"  continued {P.restart} from t = {sim.t0:g} min")
         if P.plot:
             from .plots import plot_run
             plot_run(out, png, run_id=run_id)
@@ -180,7 +187,8 @@ def _steady_commands(cmd, P, argv, rank):
     from petsc4py import PETSc
     from . import params
     from .continuation import ContinuationError
-    from .run import SimulationError
+    from .run import STOP, SimulationError, install_stop_handlers, signal_name
+    install_stop_handlers(raise_now=cmd in ("solve", "continue"))
     try:
         if cmd == "sweep":
             from .sweep import run_sweep
@@ -194,14 +202,27 @@ def _steady_commands(cmd, P, argv, rank):
             from .branches import continue_branch, solve_steady
             (solve_steady if cmd == "solve" else continue_branch)(P, argv)
     except ValueError as e:                      # ParamError, OutputError: bad input
-        return _err(str(e)) if rank == 0 else _quiet(2)
+        return _stopped(cmd, rank) or (_err(str(e)) if rank == 0 else _quiet(2))
     except (SimulationError, ContinuationError) as e:
-        return _err(str(e), 3) if rank == 0 else _quiet(3)
+        return _stopped(cmd, rank) or (_err(str(e), 3) if rank == 0 else _quiet(3))
     except PETSc.Error as e:
-        return _err(_petsc_message(e), 3) if rank == 0 else _quiet(3)
+        return _stopped(cmd, rank) or (_err(_petsc_message(e), 3) if rank == 0 else _quiet(3))
     except KeyboardInterrupt:
-        return _err("interrupted", 130)
-    return 0
+        return _stopped(cmd, rank) or _err("interrupted", 130)
+    return _stopped(cmd, rank) or 0
+
+
+def _stopped(cmd, rank):
+    """Exit code 128 + signal (and one line) if SIGINT/SIGTERM stopped a steady command."""
+    from .run import STOP, signal_name
+    sig = STOP["signal"]
+    if not sig:
+        return 0
+    what = {"sweep": "the points finished so far are stored (a rerun resumes)",
+            "continue": "the branch points computed so far are written"}.get(cmd, "")
+    if rank == 0:
+        print(f"petsccell: {cmd} stopped by {signal_name(sig)}" + (f"; {what}" if what else ""), file=sys.stderr)
+    return _quiet(128 + sig)
 
 
 def _sweep_summary(P, rows):

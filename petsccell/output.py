@@ -57,6 +57,7 @@ class RunWriter:
         self.f = f
         self.ds = {}
         self._mk("t", (), "min")
+        self._mk("ts/dt", (), "min", "time step of the integrator when the record was written (restarts use it)")
         self.globals = list(mdl.GLOBALS)
         for g in self.globals:
             self._mk("globals/" + g.name, (), g.unit, g.meaning)
@@ -92,10 +93,10 @@ class RunWriter:
             ds.attrs["meaning"] = meaning
         self.ds[name] = ds
 
-    def write(self, t, fields, globals_, obs, diag):
+    def write(self, t, fields, globals_, obs, diag, dt=float("nan")):
         """Queue one record; records reach the file (and are flushed) at least every
         ``flush_s`` seconds of wall time and every ``flush_n`` records."""
-        rec = {"t": t}
+        rec = {"t": t, "ts/dt": dt}
         for g in self.globals:
             rec["globals/" + g.name] = globals_[g.name]
             if g.alias:
@@ -141,14 +142,60 @@ class RunWriter:
             self.f = None
 
 
-def read_state(path, model, index=-1):
-    """Fields and globals of record ``index`` of a run file, as natural-order arrays in
-    each field's location shape.  Raises ValueError (one line) if the file does not fit
-    the model (a DAE)."""
+def _signature_error(path, f, model):
+    """The one-line reason why the states of run file f do not fit the system ``model``, or None."""
+    mine = model.signature()
+    raw = f.attrs.get("signature")
+    if raw is not None:
+        theirs = json.loads(raw)
+    else:                                # files of earlier versions: the model name and the shapes
+        m = f.attrs.get("param:model", "")
+        theirs = {"model": m.decode() if isinstance(m, bytes) else str(m)}
+    parts = []
+    for k in ("model", "grid", "fields", "globals"):
+        if k in theirs and theirs[k] != mine[k]:
+            parts.append((k, theirs[k], mine[k]))
+    if not parts:
+        return None
+    say = lambda v: ", ".join(map(str, v)) if isinstance(v, list) else str(v)
+    items = []
+    for k, a, b in parts:
+        if k == "grid" and "param:N" in f.attrs:         # in the user's terms
+            items.append(f"-cell_N {int(f.attrs['param:N'])} in the file, {model.P.N} here")
+        else:
+            items.append(f"{k} {say(a)} in the file, {say(b)} here")
+    diff = "; ".join(items)
+    return (f"restart file '{path}' is a state of another system ({diff}): use the same -cell_model and "
+            f"grid (-cell_N); a restart does not convert states")
+
+
+def find_record(f, path, time=None):
+    """Index of the record at model time ``time`` (None or < 0: the last record)."""
+    t = np.asarray(f["t"][:], dtype=float)
+    if len(t) == 0:
+        raise ValueError(f"restart file '{path}' holds no records")
+    if time is None or time < 0:
+        return len(t) - 1
+    i = int(np.argmin(np.abs(t - time)))
+    if abs(t[i] - time) > 1e-9 * max(1.0, abs(time)):
+        raise ValueError(f"restart file '{path}' has no record at t = {time:g} min (its {len(t)} records run "
+                         f"from t = {t[0]:g} to {t[-1]:g} min): -cell_restart_time must be one of its output times")
+    return i
+
+
+def read_record(path, model, time=None):
+    """The record at model time ``time`` (default: the last) of a run file: {'fields',
+    'globals', 't', 'dt'} with natural-order arrays in each field's location shape and every
+    global unknown.  Raises ValueError (one line) if the file is incomplete or a state of
+    another model or grid (``DAE.signature``)."""
     from .files import open_run
     with open_run(path, "restart file") as f:
-        if "fields" not in f or len(f["t"]) == 0:
-            raise ValueError(f"restart file '{path}' holds no records")
+        if "fields" not in f or "t" not in f:
+            raise ValueError(f"restart file '{path}' is not a petsccell run file")
+        why = _signature_error(path, f, model)
+        if why:
+            raise ValueError(why)
+        index = find_record(f, path, time)
         out = {}
         for fl in model.fields:
             key = "fields/" + fl.name
@@ -168,4 +215,12 @@ def read_state(path, model, index=-1):
             if key not in f:
                 raise ValueError(f"restart file '{path}' has no global unknown '{gl.name}'")
             g[gl.name] = float(f[key][index])
-    return out, g
+        t = float(f["t"][index])
+        dt = float(f["ts/dt"][index]) if "ts/dt" in f else float("nan")
+    return {"fields": out, "globals": g, "t": t, "dt": dt, "index": index}
+
+
+def read_state(path, model, time=None):
+    """(fields, globals) of the record at ``time`` (default: the last) of a run file."""
+    rec = read_record(path, model, time)
+    return rec["fields"], rec["globals"]

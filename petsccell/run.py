@@ -69,6 +69,46 @@ def bad_input(e):
 
 MAX_RECORDS = 1_000_000
 
+# a SIGINT/SIGTERM received by this process (set by the handlers of install_stop_handlers)
+STOP = {"signal": 0}
+
+
+class Interrupted(KeyboardInterrupt):
+    """A run stopped by SIGINT/SIGTERM after writing a final record (exit 128 + signal)."""
+
+    def __init__(self, signum, t, msg):
+        super().__init__(msg)
+        self.signum, self.t = signum, t
+
+
+def signal_name(signum):
+    import signal
+    try:
+        return signal.Signals(signum).name
+    except ValueError:
+        return f"signal {signum}"
+
+
+def install_stop_handlers(raise_now=False):
+    """SIGINT and SIGTERM ask the running integration to stop after its current step (it
+    then writes a final record and closes the file); a second signal ends the process at
+    once.  With ``raise_now`` (drivers without a time loop) the first one also raises
+    KeyboardInterrupt."""
+    import os
+    import signal
+
+    def handler(signum, frame):
+        if STOP["signal"]:
+            signal.signal(signum, signal.SIG_DFL)
+            os.kill(os.getpid(), signum)
+            return
+        STOP["signal"] = signum
+        if raise_now:
+            raise KeyboardInterrupt(signal_name(signum))
+
+    signal.signal(signal.SIGINT, handler)
+    signal.signal(signal.SIGTERM, handler)
+
 STATS = ("wall_time", "steps", "rejected_steps", "snes_failures", "newton_its", "linear_its",
          "residual_evals", "jacobian_evals", "final_t", "n_outputs")
 
@@ -93,6 +133,8 @@ class Simulation:
         self._t_end = None
         self.records = []          # (t, headline observable) in memory, for summaries/tests
         self.before_run = None     # callable(sim, ts) after set-up, before the first record
+        self.t0, self.dt0 = 0.0, None   # start time and step (a restart continues its source)
+        self.stopped_by = 0        # the signal (SIGINT/SIGTERM) that stopped the run
         self.steps_done = 0        # completed time steps (set-up errors come before the first)
         self.diag = {}             # scalar diagnostics per record (rank 0)
 
@@ -142,12 +184,13 @@ class Simulation:
         m = self.model
         X = m.createGlobalVec()
         if self.P.restart:
-            from .output import read_state
-            f, g = read_state(self.P.restart, m)
-            m.scatter(f, g, X)
+            from .output import read_record
+            rec = read_record(self.P.restart, m, self.P.restart_time)
+            m.scatter(rec["fields"], rec["globals"], X)
+            self.t0, self.dt0 = rec["t"], rec["dt"]
         else:
             m.initial_state(X)
-        reason = m.solve_algebraic(0.0, X)
+        reason = m.solve_algebraic(self.t0, X)
         if reason < 0:
             raise SimulationError(f"no consistent initial state: the algebraic equations did not converge "
                                   f"(SNES reason {reason}; try -init_snes_monitor)")
@@ -162,6 +205,13 @@ class Simulation:
                 X = self.initial()
         except PETSc.Error as e:
             raise bad_input(e) from None
+        ts.setTime(self.t0)
+        if self.dt0 is not None and np.isfinite(self.dt0) and self.dt0 > 0 and not PETSc.Options(
+                self.prefix).hasName("ts_time_step"):
+            ts.setTimeStep(self.dt0)
+        if self.P.restart and ts.getMaxTime() <= self.t0 + 1e-12:
+            raise ValueError(f"the restart continues at t = {self.t0:g} min, which is not before the final time "
+                             f"{ts.getMaxTime():g} min (-cell_t_final / -ts_max_time are absolute times)")
         self.check_records(ts)
         if self.before_run is not None:      # the CLI's checks and banner, before anything is written
             self.before_run(self, ts)
@@ -202,12 +252,20 @@ class Simulation:
             raise err from None
         reason = ts.getConvergedReason()
         stats = self.stats(ts, X)
-        if self.failure is None and reason < 0:
+        if self.failure is None and reason < 0 and not self.stopped_by:
             self.failure = ts_failure(ts, reason)
         # record the final state if it is past the last output time
         if self.failure is None and self.records and ts.getTime() > self.records[-1][0] + 1e-12:
             self._write(ts.getTime(), X)
         stats["n_outputs"] = len(self.records)
+        if self.stopped_by and self.failure is None:
+            name = signal_name(self.stopped_by)
+            msg = f"stopped by {name} at t = {ts.getTime():.6g} min"
+            if self.writer is not None:
+                self.writer.finish(stats, status="interrupted", reason=msg, t=ts.getTime())
+                self.writer.close()
+            self.X, self.stats_ = X, stats
+            raise Interrupted(self.stopped_by, ts.getTime(), msg)
         if self.writer is not None:
             if self.failure:
                 self.writer.finish(stats, status="failed", reason=self.failure, t=ts.getTime())
@@ -226,11 +284,19 @@ class Simulation:
         m = self.model
         t_end = ts.getMaxTime()
         self._t_end = t_end
-        stops = sorted(b for b in m.model.breakpoints() if ts.getTime() < b < t_end) + [t_end]
+        t0 = ts.getTime()
+        eps = 1e-12 * max(1.0, abs(t0))
+        # a restart at a switch time continues from the record written just before the switch
+        if self.P.restart and t0 > 0 and any(abs(b - t0) <= eps for b in m.model.breakpoints()):
+            self._switch(t0, X)
+            if m.solve_algebraic(t0, X) < 0:
+                self.failure = f"no consistent state after the switch at t = {t0:g} min"
+                return
+        stops = sorted(b for b in m.model.breakpoints() if t0 + eps < b < t_end) + [t_end]
         for tb in stops:
             ts.setMaxTime(tb)
             ts.solve(X)
-            if self.failure is not None or ts.getConvergedReason() < 0 or self.steady:
+            if self.failure is not None or ts.getConvergedReason() < 0 or self.steady or self.stopped_by:
                 break
             if tb < t_end:     # re-make the algebraic unknowns consistent with the new RHS
                 self._switch(tb, X)
@@ -283,7 +349,8 @@ class Simulation:
                 if np.ndim(v) == 0:
                     self.diag.setdefault(k, []).append(float(v))
             if self.writer is not None:
-                self.writer.write(t, f, g, obs, diag)
+                ts = getattr(self, "ts", None)
+                self.writer.write(t, f, g, obs, diag, dt=ts.getTimeStep() if ts is not None else float("nan"))
             head = obs[dae.model.headline]
         head = self.comm.tompi4py().bcast(head, root=0)
         fail = self.comm.tompi4py().bcast(self.failure, root=0)
@@ -313,6 +380,13 @@ class Simulation:
         X.copy(self._Xprev)
         self._tprev = t
         self.steps_done += 1
+        sig = STOP["signal"]
+        if self.comm.getSize() > 1:       # the decision must be collective
+            from mpi4py import MPI
+            sig = self.comm.tompi4py().allreduce(sig, op=MPI.MAX)
+        if sig:
+            self.stopped_by = sig
+            ts.setConvergedReason(PETSc.TS.ConvergedReason.CONVERGED_USER)
         if self.failure is not None:
             ts.setConvergedReason(PETSc.TS.ConvergedReason.CONVERGED_USER)
 

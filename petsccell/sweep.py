@@ -224,9 +224,12 @@ def run_sweep(P, argv, log=print):
             log("  " + p)
     todo = mpi.bcast(todo, root=0)
     mpi.Barrier()
+    from .run import STOP, Interrupted
     for n, i in enumerate(todo):
         if n % ng != color:
             continue
+        if STOP["signal"]:               # SIGINT/SIGTERM: keep the stored points, start no new one
+            raise Interrupted(STOP["signal"], 0.0, "sweep stopped")
         val, key = values[i], keys[i]
         save = _point_file(out, key, ".h5") if P.sweep_save else None
         row = solve_point(P, i, val, comm, save, run_id=key)

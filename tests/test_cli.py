@@ -221,6 +221,11 @@ def test_killed_run_keeps_its_records(tmp_path):
     finally:
         p.send_signal(signal.SIGKILL)
         p.wait()
+    # after SIGKILL the file still says a writer has it open: the one way to open it is SWMR
+    # read mode (README, "Running"), which petsccell's own readers (plot, restart) use
+    from petsccell.files import open_run
+    with open_run(str(out)) as f:
+        assert len(f["t"]) >= n
     with h5py.File(out, "r", swmr=True) as f:
         t = f["t"][:]
         m = len(t)

@@ -1,0 +1,112 @@
+"""Restart is a continuation (issue 8, items 5-7): a run restarted from T/2 continues at the
+restored time, with every global unknown, the step size and the protocol clock, and agrees
+with the uninterrupted run; a file of another model or grid is refused; SIGTERM and Ctrl-C
+write a final record, leave a file that opens normally, and exit 143/130."""
+import signal
+import subprocess
+import time
+
+import h5py
+import numpy as np
+import pytest
+
+from helpers import PETSCCELL, ROOT, clean_env, run_cli
+from petsccell.output import run_status
+
+# simplified model, N = 32: polarizes within 10 min after the perturbation at t = 30
+RUN = ["-cell_N", "32", "-cell_perturb_amp", "0.3", "-cell_perturb_time", "30", "-ts_max_time", "40",
+       "-cell_output_dt", "2", "-cell_progress", "0", "-ts_rtol", "1e-6", "-ts_atol", "1e-6"]
+TOL = 1e-6
+
+
+@pytest.fixture(scope="module")
+def full_run(tmp_path_factory):
+    d = tmp_path_factory.mktemp("restart")
+    out = d / "full.h5"
+    r = run_cli(RUN + ["-cell_output", str(out)])
+    assert r.returncode == 0, r.stderr
+    assert r.stdout.count("perturbation of theta applied at t = 30 min") == 1
+    ref = d / "ref.h5"                    # 10 x tighter: about the integration error of the run above
+    r = run_cli(RUN + ["-ts_rtol", "1e-7", "-ts_atol", "1e-7", "-cell_output", str(ref)])
+    assert r.returncode == 0, r.stderr
+    return d, out, ref
+
+
+def _compare(a, b):
+    """max relative differences of v_b and theta at the output times of b (all in a)."""
+    with h5py.File(a, "r") as fa, h5py.File(b, "r") as fb:
+        ta, tb = fa["t"][:], fb["t"][:]
+        i = np.searchsorted(ta, tb - 1e-9)
+        np.testing.assert_allclose(ta[i], tb, rtol=0, atol=1e-9)
+        va, vb = fa["globals/v_b"][:][i], fb["globals/v_b"][:]
+        tha, thb = fa["fields/theta"][:][i], fb["fields/theta"][:]
+        return tb, np.max(np.abs(va - vb)) / np.max(np.abs(va)), np.max(np.abs(tha - thb)) / np.max(tha)
+
+
+# before the protocol, at its switch time, after it
+@pytest.mark.parametrize("t_restart,fires", [(20, 1), (30, 1), (36, 0)])
+def test_restart_continues_the_run(full_run, t_restart, fires):
+    d, full, ref = full_run
+    out = d / f"from{t_restart}.h5"
+    r = run_cli(RUN + ["-cell_restart", str(full), "-cell_restart_time", str(t_restart), "-cell_output", str(out)])
+    assert r.returncode == 0, r.stderr
+    assert f"t = {t_restart} .. 40 min" in r.stdout
+    # the protocol fires once, at its time (also when the restart starts on the switch), and
+    # not again after it
+    assert r.stdout.count("perturbation of theta applied at t = 30 min") == fires
+    tb, dv, dth = _compare(full, out)
+    assert tb[0] == t_restart and tb[-1] == 40.0
+    with h5py.File(full, "r") as f:
+        assert np.max(np.abs(f["globals/v_b"][:])) > 1e-3          # it really migrates after t = 30
+    # the restart changes the result by less than the integration error of the run itself
+    # (measured 2026-12-16, -ts_rtol = -ts_atol = 1e-6: restart - uninterrupted 3.8e-6, 4.3e-6,
+    # 3.0e-5 in v_b for restarts at 20, 30, 36; uninterrupted - 100x tighter 1.7e-4 .. 3.3e-4; the
+    # test compares with a 10x tighter run)
+    _, err_v, err_th = _window_error(ref, full, t_restart)
+    assert dv < 0.5 * err_v and dth < 0.5 * err_th, (dv, err_v, dth, err_th)
+
+
+def _window_error(ref, run, t0):
+    """(None, v_b, theta) relative differences of run and ref at the output times >= t0."""
+    with h5py.File(ref, "r") as fa, h5py.File(run, "r") as fb:
+        ta, tb = fa["t"][:], fb["t"][:]
+        ia, ib = ta >= t0 - 1e-9, tb >= t0 - 1e-9
+        va, vb = fa["globals/v_b"][:][ia], fb["globals/v_b"][:][ib]
+        tha, thb = fa["fields/theta"][:][ia], fb["fields/theta"][:][ib]
+        return None, np.max(np.abs(va - vb)) / np.max(np.abs(va)), np.max(np.abs(tha - thb)) / np.max(tha)
+
+
+@pytest.mark.parametrize("args,msg", [
+    (["-cell_model", "full", "-cell_N", "32"], "model simplified in the file, full here"),
+    (["-cell_N", "40"], "-cell_N 32 in the file, 40 here"),
+    (["-cell_N", "32", "-cell_restart_time", "7.5"], "no record at t = 7.5 min"),
+    (["-cell_N", "32", "-ts_max_time", "40"], "not before the final time"),
+])
+def test_restart_from_another_system_or_time_is_refused(full_run, args, msg):
+    d, full, _ = full_run
+    r = run_cli(args + ["-cell_restart", str(full), "-cell_output", str(d / "x.h5"), "-cell_progress", "0"])
+    lines = [l for l in r.stderr.splitlines() if l.strip()]
+    assert r.returncode == 2 and len(lines) == 1 and msg in lines[0], r.stderr
+
+
+@pytest.mark.parametrize("sig,code", [(signal.SIGTERM, 143), (signal.SIGINT, 130)])
+def test_signal_writes_a_final_record_and_the_file_opens_normally(tmp_path, sig, code):
+    out = tmp_path / "s.h5"
+    p = subprocess.Popen([PETSCCELL, "-cell_N", "50", "-cell_t_final", "5000", "-cell_output_dt", "0.01",
+                          "-cell_output", str(out), "-cell_progress", "0"], cwd=ROOT, env=clean_env(),
+                         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    t0 = time.time()
+    while time.time() - t0 < 60 and "output:" not in (p.stdout.readline() or ""):
+        pass
+    time.sleep(0.5)                       # a few steps into the run
+    p.send_signal(sig)
+    stdout, stderr = p.communicate(timeout=60)
+    assert p.returncode == code, stderr
+    lines = [l for l in stderr.splitlines() if l.strip()]
+    assert len(lines) == 1 and f"stopped by {signal.Signals(sig).name} at t = " in lines[0]
+    with h5py.File(out, "r") as f:        # no swmr=True needed: the file was closed
+        status, reason, t_end = run_status(f)
+        t = f["t"][:]
+        assert status == "interrupted" and f["run/finished"][()] == 0 and signal.Signals(sig).name in reason
+        assert len(t) >= 2 and t[-1] == pytest.approx(t_end) and np.all(np.diff(t) > 0)
+        assert np.all(np.isfinite(f["fields/theta"][:]))
