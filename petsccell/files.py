@@ -221,6 +221,13 @@ def file_owner(path):
         t = png_text(path)
         return t.get("Software", "").startswith("petsccell"), t.get(RUN_ID_KEY, "")
     if ext == ".csv":
+        try:                             # '# petsccell <command> run <id>: ...' on the first line
+            with open(path, encoding="utf-8", errors="replace") as fh:
+                first = fh.readline()
+        except OSError:
+            first = ""
+        if first.startswith("# petsccell") and " run " in first:
+            return True, first.split(" run ", 1)[1].split(":", 1)[0].strip()
         h5 = os.path.splitext(path)[0] + ".h5"
         return h5_owner(h5) if os.path.isfile(h5) else (False, "")
     return h5_owner(path)
