@@ -88,8 +88,10 @@ def run_config(P, command="run", opts=None, groups=None):
             values[p.name] = getattr(P, p.name)
     if P.restart and "run" in groups:
         values["restart"] = os.path.realpath(P.restart)
+    from .run import SOLVER_DEFAULTS
     return {"command": command, "petsccell": __version__, "params": values,
-            "readings": dict(sorted(P.readings.items())), "petsc": petsc_options(opts)}
+            "readings": dict(sorted(P.readings.items())), "petsc": petsc_options(opts),
+            "solver_defaults": dict(SOLVER_DEFAULTS)}
 
 
 def config_hash(cfg):

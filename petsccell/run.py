@@ -3,7 +3,7 @@
 Defaults are set programmatically and then ``setFromOptions`` is called once, so every
 PETSc option on the command line or in an options file wins:
   TS   bdf (order 2), adaptive (basic), -ts_max_time = -cell_t_final, matchstep;
-       the TS tolerances are relative to each field's typical magnitude (vector atol);
+       -ts_rtol = -ts_atol = 1e-5, relative to each field's typical magnitude (vector atol);
   SNES newtonls with backtracking;
   KSP  preonly + LU on one rank, preonly + redundant LU on several ranks (1-D systems are
        small; -pc_type fieldsplit with the named splits of the field declarations works).
@@ -68,6 +68,11 @@ def bad_input(e):
 
 
 MAX_RECORDS = 1_000_000
+
+# petsccell's PETSc defaults (the options database wins).  TS tolerances 1e-5 (relative to
+# each field's typical magnitude): measured 2026-12-16 (README, "Accuracy"), PETSc's 1e-4
+# leaves v_b of `make run` (N = 200) off by 2.6e-4 relative, 1e-5 by 8.4e-5.
+SOLVER_DEFAULTS = {"ts_rtol": "1e-5", "ts_atol": "1e-5", "ts_adapt_dt_min": "1e-10", "ts_adapt_type": "basic"}
 
 # a SIGINT/SIGTERM received by this process (set by the handlers of install_stop_handlers)
 STOP = {"signal": 0}
@@ -158,8 +163,8 @@ class Simulation:
         ts.setTimeStep(1e-3)
         ts.setMaxSNESFailures(200)
         ts.setMaxStepRejections(-1)
-        _default_option(self.prefix, "ts_adapt_dt_min", "1e-10")
-        _default_option(self.prefix, "ts_adapt_type", "basic")
+        for k, v in SOLVER_DEFAULTS.items():
+            _default_option(self.prefix, k, v)
         snes = ts.getSNES()
         snes.setType(PETSc.SNES.Type.NEWTONLS)
         snes.setTolerances(rtol=1e-10, atol=1e-10, stol=1e-14, max_it=30)

@@ -248,7 +248,7 @@ def run_sweep(P, argv, log=print):
             row, problem = load_point(out, k, c)
             if row is None:
                 raise files.OutputError(f"point {i + 1} ({P.sweep} = {values[i]:g}): {problem or 'not written'}")
-            rows.append(dict(row, index=i, value=values[i]))
+            rows.append(dict(row, index=i, value=values[i], key=k))
         write_tables(out, P, rows, argv)
     return rows
 
@@ -303,7 +303,7 @@ def plot_sweep(png, name, rows, head):
     a.set_ylabel(f"|{head}|")
     a.set_title(f"|{head}| (open/red: unstable or unknown)", fontsize=9)
     a = ax[1]
-    ind = [k for k in ok[0] if k not in COLUMNS and k != "headline"]
+    ind = [k for k in ok[0] if k not in COLUMNS and k not in ("headline", "key")]
     for k, ls in zip(ind, ("k-", "k--", "b-", "b--", "r-", "r--", "g-", "g--")):
         a.plot(x, [r.get(k, np.nan) for r in ok], ls, label=k)
     if ind:
@@ -315,5 +315,6 @@ def plot_sweep(png, name, rows, head):
         ax[0].set_xscale("log")
         ax[1].set_xscale("log")
     fig.tight_layout()
-    fig.savefig(png, dpi=110)
+    from .files import config_hash, png_metadata
+    fig.savefig(png, dpi=110, metadata=png_metadata(config_hash([r.get("key", "") for r in rows]), "sweep.csv"))
     plt.close(fig)

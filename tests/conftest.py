@@ -4,7 +4,7 @@ import sys
 
 import petsc4py
 
-petsc4py.init([sys.argv[0]])
+petsc4py.init([sys.argv[0], "-ts_rtol", "1e-4", "-ts_atol", "1e-4"])   # helpers.TEST_TS_OPTIONS
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 VENV_BIN = os.path.join(ROOT, ".venv", "bin")

@@ -48,13 +48,36 @@ def simulate(values=None, readings=None, comm=None):
     return s
 
 
+# The tests check behaviour, not accuracy: they integrate at PETSc's own TS tolerance 1e-4
+# (petsccell's default is 1e-5, twice the steps) unless a test gives its own; accuracy is
+# checked where it is the point (test_restart, `petsccell convergence -cell_refine_time tol`).
+TEST_TS_OPTIONS = "-ts_rtol 1e-4 -ts_atol 1e-4"
+
+
 def clean_env():
     """The environment without the MPI singleton variables of this (MPI-initialised) test
-    process: a child mpiexec must not inherit them."""
-    return {k: v for k, v in os.environ.items() if not k.startswith(("OMPI_", "PMIX_", "PMI_"))}
+    process: a child mpiexec must not inherit them; with the tests' TS tolerances."""
+    env = {k: v for k, v in os.environ.items() if not k.startswith(("OMPI_", "PMIX_", "PMI_"))}
+    env["PETSC_OPTIONS"] = (env.get("PETSC_OPTIONS", "") + " " + TEST_TS_OPTIONS).strip()
+    return env
 
 
 def run_cli(args, n=1, timeout=300, **kw):
     cmd = ([*MPIEXEC, "-n", str(n)] if n > 1 else []) + [PETSCCELL, *args]
     return subprocess.run(cmd, capture_output=True, text=True, timeout=timeout, cwd=kw.get("cwd", ROOT),
                           env=clean_env())
+
+
+def figure_check(png, shape, run_id=None):
+    """A figure petsccell wrote: it decodes to the expected pixel size, every quarter of it
+    holds drawing (no missing panel), and it carries the run id of what it shows."""
+    import matplotlib.image
+    from petsccell import files
+    img = matplotlib.image.imread(png)
+    assert img.shape[:2] == shape, img.shape
+    dark = img[..., :3].mean(axis=2) < 0.5
+    h, w = shape
+    for q in (dark[:h // 2, :w // 2], dark[:h // 2, w // 2:], dark[h // 2:, :w // 2], dark[h // 2:, w // 2:]):
+        assert q.mean() > 0.003, "an empty quarter: a panel is missing"
+    if run_id is not None:
+        assert files.png_text(png).get(files.RUN_ID_KEY) == run_id

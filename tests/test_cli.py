@@ -9,7 +9,7 @@ import h5py
 import numpy as np
 import pytest
 
-from helpers import PETSCCELL, ROOT, clean_env, run_cli
+from helpers import PETSCCELL, ROOT, clean_env, figure_check, run_cli
 
 BAD = [
     (["-cell_D_f", "-0.5"], "must be > 0"),
@@ -188,7 +188,9 @@ def test_options_file_run_and_output_contract(tmp_path):
         w[[0, -1]] /= 2
         F = f["force/F"][:]
         assert np.max(np.abs(F @ w)) <= 1e-9 * np.max(np.abs(F) @ w)
-    assert os.path.getsize(tmp_path / "short.png") > 10000
+    with h5py.File(out, "r") as f:
+        rid = f.attrs["run_id"]
+    figure_check(str(tmp_path / "short.png"), (825, 1210), rid)      # 11 x 7.5 in at 110 dpi
 
 
 def test_help_lists_cell_options():

@@ -54,7 +54,7 @@ def test_convergence_command_writes_its_tables(tmp_path):
     vb = [x for x in rows if x["quantity"] == "v_b"]
     assert [float(x["value_of"]) for x in vb] == [16, 32, 1e-3, 1e-5]
     assert float(vb[1]["rel_diff"]) == 0.0 and float(vb[0]["rel_diff"]) > 0
-    assert (tmp_path / "cv.png").exists()
-    assert run_cli(args).returncode == 0                      # its own tables: replaced
+    from petsccell import files
+    assert files.png_text(str(tmp_path / "cv.png"))[files.RUN_ID_KEY] == files.file_owner(str(stem) + ".csv")[1]
     bad = run_cli(["convergence", "-cell_refine", "100", "-cell_refine_out", str(stem)])
     assert bad.returncode == 2 and "at least two values" in bad.stderr

@@ -44,6 +44,22 @@ def test_claim_keeps_foreign_files_and_replaces_the_same_run(tmp_path):
     assert opts.read_text() == "-cell_N 32\n"
 
 
+def test_tables_belong_to_their_run(tmp_path):
+    csv_ = tmp_path / "c.csv"
+    csv_.write_text("# petsccell convergence run abc: petsccell convergence ...\nseries,value\n")
+    assert files.file_owner(str(csv_)) == (True, "abc") and files.claim(str(csv_), "abc") is True
+    with pytest.raises(OutputError, match="another petsccell run"):
+        files.claim(str(csv_), "xyz")
+    paired = tmp_path / "b.csv"                       # a branch table: owned by b.h5 of the same stem
+    paired.write_text("Adh0,v_b\n")
+    h5(tmp_path / "b.h5", run_id="def")
+    assert files.file_owner(str(paired)) == (True, "def")
+    lone = tmp_path / "mine.csv"
+    lone.write_text("a,b\n")
+    with pytest.raises(OutputError, match="not a petsccell output"):
+        files.claim(str(lone), "abc")
+
+
 def test_claim_refuses_paths_that_cannot_be_written(tmp_path):
     (tmp_path / "plain").write_text("x")
     for path, msg in [(str(tmp_path), "is a directory"),

@@ -168,11 +168,29 @@ def test_integrin_equilibrium():
     assert min(ca, cs, csa) > 0
 
 
-def test_derived_rates():
-    Q = params.build({"Adh0": 2.0, "alpha": 4.0, "Talin": 0.5, "Fifactor": 8.0, "Fefactor": 16.0})
-    assert Q.alpha_plus == Q.gamma_plus == 8.0
-    assert Q.alpha_minus == Q.delta_minus == 4.0
-    assert Q.beta0_plus == Q.delta0_plus == 2.0
-    assert Q.beta0_minus == 0.5 and Q.gamma0_minus == 0.25
-    assert Q.Phi_u == 12.0
-    assert Q.theta_opt == pytest.approx(0.05)
+def test_integrin_kinetics_are_the_papers_reaction_scheme_with_the_table_rates():
+    """Eqs. (dtcf)-(dtcsa) written as the eight transitions of the paper, with the rates of
+    tab:parameter expressed in the *table's* quantities (Adh0, alpha, Talin, Fifactor,
+    Fefactor), against laws.integrin_kinetics with params.derive's rates: fails if a
+    derived rate or its use in the kinetics is wrong."""
+    table = {"Adh0": 2.0, "alpha": 4.0, "Talin": 0.5, "Fifactor": 8.0, "Fefactor": 16.0, "rho_beta": 0.7,
+             "rho_gamma": 1.3}
+    Q = params.build(table)
+    Adh0, al, Ta, Fi, Fe = (table[k] for k in ("Adh0", "alpha", "Talin", "Fifactor", "Fefactor"))
+    rng = np.random.default_rng(3)
+    cf, ca, cs, csa, a, F = (rng.uniform(0.1, 2.0, 5) for _ in range(6))
+    eb, eg = np.exp(table["rho_beta"] * F), np.exp(table["rho_gamma"] * F)
+    # (from, to, rate per integrin): alpha^+-, delta^+-, gamma^+-, beta^+- of the paper
+    flows = [("f", "s", Adh0 * al), ("s", "f", al), ("f", "a", al * Ta * a), ("a", "f", al),
+             ("a", "sa", Adh0 * al), ("sa", "a", al / Fe * eg), ("s", "sa", al * Ta * a), ("sa", "s", al / Fi * eb)]
+    c = {"f": cf, "a": ca, "s": cs, "sa": csa}
+    K = {k: np.zeros(5) for k in c}
+    for src, dst, rate in flows:
+        K[src] -= rate * c[src]
+        K[dst] += rate * c[src]
+    (Kf, Ka, Ks, Ksa), _ = laws.integrin_kinetics(cf, ca, cs, csa, a, F, Q)
+    for mine, ref in ((Kf, K["f"]), (Ka, K["a"]), (Ks, K["s"]), (Ksa, K["sa"])):
+        np.testing.assert_allclose(mine, ref, rtol=1e-13)
+    # the membrane friction of the full model and the optimal fraction follow the table too
+    assert params.build(table).Phi_u == pytest.approx(Adh0 * 6.0)
+    assert Q.theta_opt * Q.a_max == pytest.approx(Q.a_opt)

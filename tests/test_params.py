@@ -43,10 +43,18 @@ def test_readings_pick_defaults_and_explicit_values_win():
     assert (P.kappa, P.pi0_f, P.readings["R_scale"]) == (0.5, 0.0125, "amax2")
 
 
-def test_every_reading_has_its_option_and_a_printed_choice():
+def test_every_reading_is_selected_by_its_option():
+    """Each choice of each reading given as -cell_<option> reaches the parameter set (and a
+    wrong choice is refused): fails if a reading's option is not wired to it."""
     for r in params.READINGS:
-        assert params.reading_option(r) in params.KNOWN_OPTIONS
         assert r.default in r.choices and r.printed in r.choices
+        for ch in r.choices:
+            o = FakeOptions({f"cell_{params.reading_option(r)}": ch})
+            P = params.from_options(o)
+            assert P.readings[r.name] == ch, (r.name, ch)
+            assert f"cell_{params.reading_option(r)}" in o.read
+        with pytest.raises(ParamError, match="not one of"):
+            params.from_options(FakeOptions({f"cell_{params.reading_option(r)}": "no-such-choice"}))
 
 
 def test_from_options_parses_and_marks_read():

@@ -76,17 +76,39 @@ def _window_error(ref, run, t0):
         return None, np.max(np.abs(va - vb)) / np.max(np.abs(va)), np.max(np.abs(tha - thb)) / np.max(tha)
 
 
-@pytest.mark.parametrize("args,msg", [
-    (["-cell_model", "full", "-cell_N", "32"], "model simplified in the file, full here"),
-    (["-cell_N", "40"], "-cell_N 32 in the file, 40 here"),
-    (["-cell_N", "32", "-cell_restart_time", "7.5"], "no record at t = 7.5 min"),
-    (["-cell_N", "32", "-ts_max_time", "40"], "not before the final time"),
-])
-def test_restart_from_another_system_or_time_is_refused(full_run, args, msg):
+def test_restart_from_another_model_is_one_line(full_run):
     d, full, _ = full_run
-    r = run_cli(args + ["-cell_restart", str(full), "-cell_output", str(d / "x.h5"), "-cell_progress", "0"])
+    r = run_cli(["-cell_model", "full", "-cell_N", "32", "-cell_restart", str(full), "-cell_output",
+                 str(d / "x.h5")])
     lines = [l for l in r.stderr.splitlines() if l.strip()]
-    assert r.returncode == 2 and len(lines) == 1 and msg in lines[0], r.stderr
+    assert r.returncode == 2 and len(lines) == 1 and "model simplified in the file, full here" in lines[0], r.stderr
+    assert not (d / "x.h5").exists()
+
+
+@pytest.mark.parametrize("values,time,msg", [
+    ({"N": 40}, -1.0, "-cell_N 32 in the file, 40 here"),
+    ({"N": 32}, 7.5, "no record at t = 7.5 min"),
+])
+def test_restart_from_another_grid_or_time_is_refused(full_run, values, time, msg):
+    from petsc4py import PETSc
+    from petsccell import models, params
+    from petsccell.output import read_record
+    d, full, _ = full_run
+    dae = models.make(params.build(values), PETSc.COMM_SELF)
+    with pytest.raises(ValueError, match=msg.replace(".", r"\.")) as e:
+        read_record(str(full), dae, time)
+    assert "\n" not in str(e.value)
+
+
+def test_restart_needs_a_final_time_after_the_record(full_run):
+    from petsc4py import PETSc
+    from petsccell import params
+    from petsccell.run import Simulation
+    d, full, _ = full_run
+    sim = Simulation(params.build({"N": 32, "restart": str(full), "t_final": 40.0, "progress": 0.0}),
+                     comm=PETSc.COMM_SELF)
+    with pytest.raises(ValueError, match="not before the final time"):
+        sim.run()
 
 
 @pytest.mark.parametrize("sig,code", [(signal.SIGTERM, 143), (signal.SIGINT, 130)])

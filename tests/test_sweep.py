@@ -8,7 +8,7 @@ import time
 
 import pytest
 
-from helpers import PETSCCELL, ROOT, clean_env, run_cli
+from helpers import PETSCCELL, ROOT, clean_env, figure_check, run_cli
 
 ARGS = ["sweep", "-cell_N", "80", "-cell_t_final", "600", "-cell_output_dt", "50", "-cell_perturb_amp", "0.3",
         "-cell_sweep", "Adh0"]
@@ -41,7 +41,10 @@ def test_sweep_two_ranks_equal_one(tmp_path):
     a, b = table(tmp_path / "one"), table(tmp_path / "two")
     same_tables(a, b)
     assert abs(float(a[0]["v_b"])) > 1e-3                # the points really migrate
-    assert os.path.getsize(tmp_path / "two" / "sweep.png") > 5000
+    import json
+    from petsccell.files import config_hash
+    keys = json.load(open(tmp_path / "two" / "sweep.json"))["keys"]
+    figure_check(str(tmp_path / "two" / "sweep.png"), (440, 1210), config_hash(keys))   # 11 x 4 in at 110 dpi
 
 
 def test_killed_and_resumed_sweep_gives_the_same_table(tmp_path):
@@ -81,15 +84,14 @@ def test_sweep_reuses_a_point_only_for_the_same_configuration(tmp_path):
     _, a = sweep("-cell_sweep_values", "1,3", matched=0, todo=2)
     _, b = sweep("-cell_sweep_values", "1,3", "-cell_Arp0", "5", matched=0, todo=2)
     assert all(abs(b[k] - a[k]) > 1e-3 * abs(a[k]) for k in a)          # really recomputed
-    _, c = sweep("-cell_sweep_values", "3,10", matched=1, todo=1)
-    assert c[3.0] == a[3.0] and list(c) == [3.0, 10.0]
-    # a corrupt point file is named and recomputed, not counted as done
+    # other values: the stored point (3) is reused, a new one (10) computed; a corrupt point
+    # file (1) is named and recomputed, not counted as done
     pts = out / "points"
     victim = next(p for p in pts.glob("*.json") if '"Adh0": 1.0' in p.read_text() and '"Arp0": 10.0' in p.read_text())
     victim.write_text('{"key": "trunc')
-    r, d = sweep("-cell_sweep_values", "1,3", matched=1, todo=1)
+    r, c = sweep("-cell_sweep_values", "1,3,10", matched=1, todo=2)
     assert str(victim) in r.stdout and "unreadable" in r.stdout
-    assert d == a
+    assert c[1.0] == a[1.0] and c[3.0] == a[3.0] and list(c) == [1.0, 3.0, 10.0]
 
 
 @pytest.mark.parametrize("args,msg", [
