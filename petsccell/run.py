@@ -404,15 +404,17 @@ class Simulation:
             if abs(self._next_out - t) <= eps:
                 self._write(t, X)
             else:
-                # BDF interpolation of the differential unknowns, then the algebraic ones
+                # the BDF interpolant of all unknowns (accurate to the integration
+                # tolerance); with -cell_output_project the algebraic unknowns are then
                 # projected back onto the constraints at that time
                 ts.interpolate(self._next_out, self._Y)
-                r = self.model.solve_algebraic(self._next_out, self._Y, prefix="output_", lag=5)
-                if r < 0:
-                    self.failure = (f"the state at t = {self._next_out:g} min (interpolated between steps) has no "
-                                    f"consistent flow: Newton on the algebraic equations {snes_reason(r)} "
-                                    f"(step size {ts.getTimeStep():.3g} min at t = {t:.6g} min)")
-                    return
+                if P.output_project:
+                    r = self.model.solve_algebraic(self._next_out, self._Y, prefix="output_", lag=5)
+                    if r < 0:
+                        self.failure = (f"the state at t = {self._next_out:g} min (interpolated between steps) has "
+                                        f"no consistent flow: Newton on the algebraic equations {snes_reason(r)} "
+                                        f"(step size {ts.getTimeStep():.3g} min at t = {t:.6g} min)")
+                        return
                 self._write(self._next_out, self._Y)
             self._next_out += P.output_dt
         if self.failure is not None:      # stops at the next post-step
