@@ -155,8 +155,9 @@ def test_failed_run_says_failed_with_reason_and_time(tmp_path):
         assert f["run/finished"][()] == 0 and status == "failed"
         assert "time integration failed at t = " in reason and t_end == pytest.approx(f["t"][-1])
     ok = tmp_path / "ok.h5"
-    assert run_cli(["-cell_N", "16", "-cell_t_final", "1", "-cell_progress", "0",
-                    "-cell_output", str(ok)]).returncode == 0
+    r = run_cli(["-cell_N", "16", "-cell_t_final", "5", "-ts_max_time", "1", "-cell_progress", "0",
+                 "-cell_output", str(ok)])
+    assert r.returncode == 0 and "t_final = 1 min" in r.stdout, r.stdout        # the actual final time
     with h5py.File(ok, "r") as f:
         assert f["run/finished"][()] == 1 and run_status(f)[0] == "finished" and run_status(f)[2] == 1.0
 

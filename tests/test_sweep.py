@@ -73,7 +73,8 @@ def test_sweep_reuses_a_point_only_for_the_same_configuration(tmp_path):
     or a corrupt point file showed stale numbers under the new command line."""
     out = tmp_path / "sw"
     base = ["sweep", "-cell_N", "16", "-cell_t_final", "60", "-cell_output_dt", "30", "-cell_perturb_amp", "0.3",
-            "-cell_sweep_polish", "false", "-cell_sweep", "Adh0", "-cell_sweep_out", str(out)]
+            "-cell_sweep_polish", "false", "-cell_sweep", "Adh0", "-cell_sweep_out", str(out), "-ts_type", "bdf",
+            "-ts_adapt_type", "basic"]
 
     def sweep(*extra, matched, todo):
         r = run_cli(base + list(extra))
@@ -82,6 +83,9 @@ def test_sweep_reuses_a_point_only_for_the_same_configuration(tmp_path):
         return r, {float(row["Adh0"]): float(row["v_b"]) for row in table(out)}
 
     _, a = sweep("-cell_sweep_values", "1,3", matched=0, todo=2)
+    # all points stored: nothing is integrated, yet the -ts_ options are read (no PETSc warning)
+    r, a2 = sweep("-cell_sweep_values", "1,3", matched=2, todo=0)
+    assert a2 == a and "WARNING! There are options" not in r.stdout
     _, b = sweep("-cell_sweep_values", "1,3", "-cell_Arp0", "5", matched=0, todo=2)
     assert all(abs(b[k] - a[k]) > 1e-3 * abs(a[k]) for k in a)          # really recomputed
     # other values: the stored point (3) is reused, a new one (10) computed; a corrupt point
