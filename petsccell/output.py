@@ -9,7 +9,9 @@ Contract (later issues and users rely on it):
   the model's static coordinates (1-D: /x (N,) cell centres, /x_faces (N+1,), um)
   the model's diagnostics (1-D: /force/F (n, N+1) Pa/um, /force/F_c (n, N) Pa um,
       /diagnostics/<name> (n,) scalars such as force_balance, actin_mass)
-  /run/finished (0/1), /run/stats (k,) with names in its attribute 'names'
+  /run/finished (1 only for a run that reached its end), /run/status 'running' | 'finished' |
+      'failed' | 'interrupted', /run/reason (one line: why it ended), /run/t_end (min),
+      /run/stats (k,) with names in its attribute 'names'
   root attributes: every parameter value, the readings, units, versions, command line.
 Records are written and flushed at least once a second of wall time (and every 256
 records); the file is in SWMR mode, so a killed run leaves a readable file holding every
@@ -22,6 +24,19 @@ import os
 import time
 
 import numpy as np
+
+
+STATUS_LEN, REASON_LEN = 16, 600
+
+
+def run_status(f):
+    """(status, reason, t_end) of an open run file; files of earlier versions say only
+    'finished' or 'unknown'."""
+    if "run/status" in f:
+        dec = lambda k: bytes(f[k][()]).decode("utf-8", "replace").strip()
+        return dec("run/status"), dec("run/reason"), float(f["run/t_end"][()])
+    fin = int(f["run/finished"][()]) if "run/finished" in f else 0
+    return ("finished" if fin else "unknown"), "", float("nan")
 
 
 class RunWriter:
@@ -42,6 +57,7 @@ class RunWriter:
         self.f = f
         self.ds = {}
         self._mk("t", (), "min")
+        self._mk("ts/dt", (), "min", "time step of the integrator when the record was written (restarts use it)")
         self.globals = list(mdl.GLOBALS)
         for g in self.globals:
             self._mk("globals/" + g.name, (), g.unit, g.meaning)
@@ -56,6 +72,10 @@ class RunWriter:
             self._mk(name, shape, unit)
         self.diag_names = list(mdl.diagnostic_layout())
         self.f.create_dataset("run/finished", data=np.int64(0))
+        # how the run ended (SWMR allows no new objects later: made now, filled by finish)
+        self.f.create_dataset("run/status", data=np.bytes_("running".ljust(STATUS_LEN)), dtype=f"S{STATUS_LEN}")
+        self.f.create_dataset("run/reason", data=np.bytes_("".ljust(REASON_LEN)), dtype=f"S{REASON_LEN}")
+        self.f.create_dataset("run/t_end", data=np.float64(np.nan))
         self.stats_names = list(stats_names)
         st = self.f.create_dataset("run/stats", data=np.full(len(self.stats_names), np.nan))
         st.attrs["names"] = json.dumps(self.stats_names)
@@ -73,10 +93,10 @@ class RunWriter:
             ds.attrs["meaning"] = meaning
         self.ds[name] = ds
 
-    def write(self, t, fields, globals_, obs, diag):
+    def write(self, t, fields, globals_, obs, diag, dt=float("nan")):
         """Queue one record; records reach the file (and are flushed) at least every
         ``flush_s`` seconds of wall time and every ``flush_n`` records."""
-        rec = {"t": t}
+        rec = {"t": t, "ts/dt": dt}
         for g in self.globals:
             rec["globals/" + g.name] = globals_[g.name]
             if g.alias:
@@ -104,10 +124,15 @@ class RunWriter:
         self.f.flush()
         self._last = time.perf_counter()
 
-    def finish(self, stats):
+    def finish(self, stats, status="finished", reason="", t=np.nan):
+        """Flush, then say how the run ended: /run/status 'finished' (with /run/finished = 1),
+        'failed' or 'interrupted', /run/reason one line, /run/t_end the model time."""
         self.flush()
         self.f["run/stats"][...] = np.array([stats.get(k, np.nan) for k in self.stats_names], dtype=float)
-        self.f["run/finished"][()] = 1
+        self.f["run/status"][()] = np.bytes_(status.encode()[:STATUS_LEN])
+        self.f["run/reason"][()] = np.bytes_(reason.encode("utf-8", "replace")[:REASON_LEN])
+        self.f["run/t_end"][()] = float(t)
+        self.f["run/finished"][()] = 1 if status == "finished" else 0
         self.f.flush()
 
     def close(self):
@@ -117,18 +142,60 @@ class RunWriter:
             self.f = None
 
 
-def read_state(path, model, index=-1):
-    """Fields and globals of record ``index`` of a run file, as natural-order arrays in
-    each field's location shape.  Raises ValueError (one line) if the file does not fit
-    the model (a DAE)."""
-    import h5py
-    try:
-        f = h5py.File(path, "r", swmr=True)
-    except OSError as e:
-        raise ValueError(f"cannot read restart file '{path}' ({e.strerror or e})") from None
-    with f:
-        if "fields" not in f or len(f["t"]) == 0:
-            raise ValueError(f"restart file '{path}' holds no records")
+def _signature_error(path, f, model):
+    """The one-line reason why the states of run file f do not fit the system ``model``, or None."""
+    mine = model.signature()
+    raw = f.attrs.get("signature")
+    if raw is not None:
+        theirs = json.loads(raw)
+    else:                                # files of earlier versions: the model name and the shapes
+        m = f.attrs.get("param:model", "")
+        theirs = {"model": m.decode() if isinstance(m, bytes) else str(m)}
+    parts = []
+    for k in ("model", "grid", "fields", "globals"):
+        if k in theirs and theirs[k] != mine[k]:
+            parts.append((k, theirs[k], mine[k]))
+    if not parts:
+        return None
+    say = lambda v: ", ".join(map(str, v)) if isinstance(v, list) else str(v)
+    items = []
+    for k, a, b in parts:
+        if k == "grid" and "param:N" in f.attrs:         # in the user's terms
+            items.append(f"-cell_N {int(f.attrs['param:N'])} in the file, {model.P.N} here")
+        else:
+            items.append(f"{k} {say(a)} in the file, {say(b)} here")
+    diff = "; ".join(items)
+    return (f"restart file '{path}' is a state of another system ({diff}): use the same -cell_model and "
+            f"grid (-cell_N); a restart does not convert states")
+
+
+def find_record(f, path, time=None):
+    """Index of the record at model time ``time`` (None or < 0: the last record)."""
+    t = np.asarray(f["t"][:], dtype=float)
+    if len(t) == 0:
+        raise ValueError(f"restart file '{path}' holds no records")
+    if time is None or time < 0:
+        return len(t) - 1
+    i = int(np.argmin(np.abs(t - time)))
+    if abs(t[i] - time) > 1e-9 * max(1.0, abs(time)):
+        raise ValueError(f"restart file '{path}' has no record at t = {time:g} min (its {len(t)} records run "
+                         f"from t = {t[0]:g} to {t[-1]:g} min): -cell_restart_time must be one of its output times")
+    return i
+
+
+def read_record(path, model, time=None):
+    """The record at model time ``time`` (default: the last) of a run file: {'fields',
+    'globals', 't', 'dt'} with natural-order arrays in each field's location shape and every
+    global unknown.  Raises ValueError (one line) if the file is incomplete or a state of
+    another model or grid (``DAE.signature``)."""
+    from .files import open_run
+    with open_run(path, "restart file") as f:
+        if "fields" not in f or "t" not in f:
+            raise ValueError(f"restart file '{path}' is not a petsccell run file")
+        why = _signature_error(path, f, model)
+        if why:
+            raise ValueError(why)
+        index = find_record(f, path, time)
         out = {}
         for fl in model.fields:
             key = "fields/" + fl.name
@@ -148,4 +215,12 @@ def read_state(path, model, index=-1):
             if key not in f:
                 raise ValueError(f"restart file '{path}' has no global unknown '{gl.name}'")
             g[gl.name] = float(f[key][index])
-    return out, g
+        t = float(f["t"][index])
+        dt = float(f["ts/dt"][index]) if "ts/dt" in f else float("nan")
+    return {"fields": out, "globals": g, "t": t, "dt": dt, "index": index}
+
+
+def read_state(path, model, time=None):
+    """(fields, globals) of the record at ``time`` (default: the last) of a run file."""
+    rec = read_record(path, model, time)
+    return rec["fields"], rec["globals"]
