@@ -132,13 +132,21 @@ def _run(P, argv, rank):
     png = os.path.splitext(out)[0] + ".png"
     sim = None
 
+    from .models import MODELS
+    stem = os.path.splitext(out)[0]
+    extra = []                      # the 2-D run's sidecar, animation and trajectory (-cell_plot)
+
     def claim():
+        if len(MODELS[P.model](P).grid().shape) == 2:
+            extra[:] = [(stem + ".xmf", "XDMF sidecar"), (stem + ".gif", "animation"),
+                        (stem + "_trajectory.png", "figure")]
         files.claim(out, run_id, P.overwrite, protect=[P.restart], what="output")
         if P.plot:
             if files.same_file(png, out) or os.path.abspath(png) == os.path.abspath(out):
                 raise files.OutputError(f"-cell_plot would write its figure over the run file '{out}': "
                                         f"give -cell_output a name ending in .h5")
-            files.claim(png, run_id, P.overwrite, protect=[P.restart], what="figure")
+            for path, what in [(png, "figure")] + extra:
+                files.claim(path, run_id, P.overwrite, protect=[P.restart], what=what)
 
     def banner(sim, ts):
         params.check_options_used()
@@ -146,8 +154,7 @@ def _run(P, argv, rank):
             r = params.readings_for(P)
             t0 = ts.getTime()
             span = f"t = {t0:g} .. {ts.getMaxTime():g} min" if t0 > 0 else f"t_final = {ts.getMaxTime():g} min"
-            print(f"petsccell {P.model}: N = {P.N}, L = {P.L:g} um, {span}, "
-                  f"Adh0 = {P.Adh0:g}, Arp0 = {P.Arp0:g}, perturb_amp = {P.perturb_amp:+g}")
+            print(f"petsccell {P.model}: {sim.model.model.summary()}, {span}")
             print("  readings: " + ", ".join(f"{k}={v}" for k, v in r.items()))
             print(f"  output: {out}", flush=True)
 
@@ -179,6 +186,12 @@ def _run(P, argv, rank):
             from .plots import plot_run
             plot_run(out, png, run_id=run_id)
             print(f"  figure: {png}")
+            if extra:                       # the 2-D run: ParaView sidecar, animation, trajectory
+                from . import plots2d
+                plots2d.write_xdmf(out, extra[0][0])
+                plots2d.animation(out, extra[1][0], run_id=run_id)
+                plots2d.trajectory(out, extra[2][0], run_id=run_id)
+                print("  " + ", ".join(p for p, _ in extra))
     return 0
 
 

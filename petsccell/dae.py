@@ -437,7 +437,9 @@ class DAE:
             own.reshape(-1)[ui] = (inner.reshape(-1)[ui] - us) / us
         L.own_to_vec(own, fa)
         if self.globals:
-            gsum = np.array([float(np.sum(ad.value(grows[g.name]))) for g in self.globals])
+            # per-point contributions (a scalar counts at every owned point, as in the Duals)
+            gsum = np.array([float(np.sum(np.broadcast_to(ad.value(grows[g.name]), L.owned_shape)))
+                             for g in self.globals])
             if self.size > 1:
                 gsum = self.mpi.allreduce(gsum)
             if self.rank == L.gowner:

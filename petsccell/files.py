@@ -222,6 +222,21 @@ def file_owner(path):
     if ext == ".png":
         t = png_text(path)
         return t.get("Software", "").startswith("petsccell"), t.get(RUN_ID_KEY, "")
+    if ext in (".xmf", ".gif"):      # XML comment / GIF comment 'petsccell run <id>'
+        try:
+            if ext == ".gif":
+                from PIL import Image
+                with Image.open(path) as im:
+                    text = (im.info.get("comment") or b"").decode("utf-8", "replace")
+            else:
+                with open(path, encoding="utf-8", errors="replace") as fh:
+                    text = fh.read(4096)
+        except Exception:
+            text = ""
+        marker = "petsccell run "
+        if marker in text:
+            return True, text.split(marker, 1)[1].split()[0].strip("->")
+        return False, ""
     if ext == ".csv":
         try:                             # '# petsccell <command> run <id>: ...' on the first line
             with open(path, encoding="utf-8", errors="replace") as fh:

@@ -71,6 +71,11 @@ class Fragment1D(Model):
     def grid(self):
         return Grid1D(self.P.N, stencil_width=1)
 
+    def summary(self):
+        P = self.P
+        return (f"N = {P.N}, L = {P.L:g} um, Adh0 = {P.Adh0:g}, Arp0 = {P.Arp0:g}, "
+                f"perturb_amp = {P.perturb_amp:+g}")
+
     # ----------------------------------------------------------- geometry ----
     def x_cells(self):
         return (np.arange(self.N) + 0.5) * self.P.h

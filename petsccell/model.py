@@ -72,6 +72,15 @@ class Model:
         """State change at a protocol switch time t: (f, g, message) or None."""
         return None
 
+    def stop_reason(self, t, f, g):
+        """One line if the run must stop at this record (e.g. the 2-D map about to lose its
+        star shape), else None.  Checked by the driver at every record."""
+        return None
+
+    def summary(self):
+        """One line for the run's banner: the configuration, grid and key parameters."""
+        return f"grid {' x '.join(map(str, self.grid().shape))}"
+
     def indicators(self, f, g):
         """Further scalar indicators for sweep tables (default: none)."""
         return {}

@@ -39,6 +39,15 @@ def run_status(f):
     return ("finished" if fin else "unknown"), "", float("nan")
 
 
+def vector_groups(globals_):
+    """{vector name: [its component globals in declaration order]} (``Global.vector``)."""
+    out = {}
+    for g in globals_:
+        if g.vector:
+            out.setdefault(g.vector, []).append(g)
+    return out
+
+
 class RunWriter:
     def __init__(self, path, model, attrs, stats_names=(), flush_s=1.0):
         import h5py
@@ -59,10 +68,15 @@ class RunWriter:
         self._mk("t", (), "min")
         self._mk("ts/dt", (), "min", "time step of the integrator when the record was written (restarts use it)")
         self.globals = list(mdl.GLOBALS)
+        self.vectors = vector_groups(self.globals)
         for g in self.globals:
-            self._mk("globals/" + g.name, (), g.unit, g.meaning)
+            if not g.vector:
+                self._mk("globals/" + g.name, (), g.unit, g.meaning)
             if g.alias:
                 self._mk(g.alias, (), g.unit, g.meaning)
+        for vec, comps in self.vectors.items():
+            self._mk("globals/" + vec, (len(comps),), comps[0].unit,
+                     f"{vec} = ({', '.join(c.name for c in comps)})")
         self.obs_names = [o.name for o in mdl.OBSERVABLES]
         for o in mdl.OBSERVABLES:
             self._mk("observables/" + o.name, (), o.unit, o.meaning)
@@ -98,9 +112,12 @@ class RunWriter:
         ``flush_s`` seconds of wall time and every ``flush_n`` records."""
         rec = {"t": t, "ts/dt": dt}
         for g in self.globals:
-            rec["globals/" + g.name] = globals_[g.name]
+            if not g.vector:
+                rec["globals/" + g.name] = globals_[g.name]
             if g.alias:
                 rec[g.alias] = globals_[g.name]
+        for vec, comps in self.vectors.items():
+            rec["globals/" + vec] = np.array([globals_[c.name] for c in comps])
         for name in self.obs_names:
             rec["observables/" + name] = obs[name]
         for fl in self.model.fields:
@@ -208,7 +225,14 @@ def read_record(path, model, time=None):
                                  f"the model needs {n} (same grid?)")
             out[fl.name] = a
         g = {}
+        vecs = vector_groups(model.model.GLOBALS)
         for gl in model.model.GLOBALS:
+            if gl.vector:
+                key = "globals/" + gl.vector
+                if key not in f:
+                    raise ValueError(f"restart file '{path}' has no global vector '{gl.vector}'")
+                g[gl.name] = float(f[key][index][vecs[gl.vector].index(gl)])
+                continue
             key = "globals/" + gl.name
             if key not in f and gl.alias and gl.alias in f:
                 key = gl.alias

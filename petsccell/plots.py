@@ -43,6 +43,10 @@ def _load(path, index=-1):
 
 
 def plot_run(path, png, index=-1, run_id=""):
+    """The figure of a run file: the 1-D panels below, or the 2-D snapshots (plots2d)."""
+    from . import plots2d
+    if plots2d.is_2d(path):
+        return plots2d.plot_run(path, png, run_id=run_id)
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt

@@ -26,9 +26,16 @@ LABELS = {"theta": r"$\theta$ (F-actin volume fraction)", "c_sa": r"$c_{sa}$ [1/
           "p": "p [Pa]"}
 
 
+def is_2d(path):
+    """True if ``path`` is a 2-D run file (it has the per-record mapped grid)."""
+    from .files import open_run
+    with open_run(path) as f:
+        return "grid/x" in f and f["grid/x"].ndim == 3
+
+
 def _open(path):
-    import h5py
-    f = h5py.File(path, "r")
+    from .files import open_run
+    f = open_run(path)
     for k in ("t", "grid/x", "grid/y"):
         if k not in f:
             f.close()
@@ -62,7 +69,20 @@ def _limits(f, name, idx):
     return float(np.min(a)), float(np.max(a))
 
 
-def snapshots(path, png, times=(1.0, 5.0, 10.0), fields=("theta", "c_sa"), window=22.0):
+def default_times(t):
+    """The paper's 1, 5, 10 min if the run covers them, else the end, its half and its tenth."""
+    t_end = float(t[-1])
+    return (1.0, 5.0, 10.0) if t_end >= 10.0 - 1e-9 else (0.1 * t_end, 0.5 * t_end, t_end)
+
+
+def plot_run(path, png, run_id=""):
+    """The figure of ``petsccell plot`` for a 2-D run file: snapshots at default_times."""
+    with _open(path) as f:
+        times = default_times(f["t"][:])
+    return snapshots(path, png, times=times, run_id=run_id)
+
+
+def snapshots(path, png, times=(1.0, 5.0, 10.0), fields=("theta", "c_sa"), window=22.0, run_id=""):
     """Pseudocolour panels of ``fields`` (rows) at ``times`` (columns, nearest records) in a
     ``window`` um square centred on the centroid; one colour scale per field."""
     import matplotlib
@@ -80,39 +100,41 @@ def snapshots(path, png, times=(1.0, 5.0, 10.0), fields=("theta", "c_sa"), windo
                 axes[r, c].set_title(f"({chr(97 + r * len(idx) + c)}) {name}, t = {t[i]:.3g} min", fontsize=9)
             fig.colorbar(q, ax=axes[r, :].tolist(), shrink=0.85, label=LABELS.get(name, name))
         fig.suptitle(f"{os.path.basename(path)}: width of each panel {window:g} um", fontsize=9)
-        fig.savefig(png, dpi=120)
+        from .files import png_metadata
+        fig.savefig(png, dpi=120, metadata=png_metadata(run_id, path) if png.lower().endswith(".png") else None)
         plt.close(fig)
     return png
 
 
-def animation(path, gif, fields=("theta", "c_sa"), window=22.0, fps=8, max_frames=300):
-    """The run as a GIF: one frame per record (at most ``max_frames``, evenly picked)."""
+def animation(path, gif, fields=("theta", "c_sa"), window=22.0, fps=8, max_frames=300, run_id=""):
+    """The run as a GIF: one frame per record (at most ``max_frames``, evenly picked); the
+    GIF comment names the run ('petsccell run <id>')."""
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
-    from matplotlib.animation import FuncAnimation, PillowWriter
+    from PIL import Image
     with _open(path) as f:
         t = f["t"][:]
         idx = np.unique(np.linspace(0, len(t) - 1, min(len(t), max_frames)).round().astype(int))
         lims = {n: _limits(f, n, idx) for n in fields}
         fig, axes = plt.subplots(1, len(fields), figsize=(3.6 * len(fields), 3.6), squeeze=False)
         axes = axes[0]
-
-        def draw(k):
-            i = idx[k]
+        frames = []
+        for i in idx:
             for ax, name in zip(axes, fields):
                 ax.clear()
                 _frame(ax, f, i, name, window, *lims[name])
                 ax.set_title(f"{name}, t = {t[i]:.3g} min", fontsize=9)
-            return []
-
-        anim = FuncAnimation(fig, draw, frames=len(idx), blit=False)
-        anim.save(gif, writer=PillowWriter(fps=fps))
+            fig.canvas.draw()
+            rgba = np.asarray(fig.canvas.buffer_rgba())
+            frames.append(Image.fromarray(rgba[..., :3].copy()).convert("P", palette=Image.ADAPTIVE))
         plt.close(fig)
+    frames[0].save(gif, save_all=True, append_images=frames[1:], duration=int(1000 / fps), loop=0,
+                   comment=f"petsccell run {run_id or 'file:' + os.path.realpath(path)}".encode())
     return gif
 
 
-def trajectory(path, png):
+def trajectory(path, png, run_id=""):
     """Centroid path, speed |V|, relative area change and the scalar diagnostics vs time."""
     import matplotlib
     matplotlib.use("Agg")
@@ -151,7 +173,8 @@ def trajectory(path, png):
     if diag:
         a.legend(fontsize=7)
     fig.tight_layout()
-    fig.savefig(png, dpi=110)
+    from .files import png_metadata
+    fig.savefig(png, dpi=110, metadata=png_metadata(run_id, path) if png.lower().endswith(".png") else None)
     plt.close(fig)
     return png
 
@@ -176,7 +199,9 @@ def write_xdmf(path, xmf=None):
                 f'<DataItem Dimensions="3 {len(dims) + 1}" Format="XML">{start} {stride} {cnt}</DataItem>'
                 f'<DataItem Dimensions="{full}" NumberType="Float" Precision="8" Format="HDF">{rel}:/{ds}</DataItem>'
                 f'</DataItem>')
-    out = ['<?xml version="1.0" ?>', '<Xdmf Version="3.0">', "<Domain>",
+    from .files import h5_owner
+    rid = h5_owner(path)[1] or "file:" + os.path.realpath(path)
+    out = ['<?xml version="1.0" ?>', f"<!-- petsccell run {rid} -->", '<Xdmf Version="3.0">', "<Domain>",
            '<Grid Name="cell" GridType="Collection" CollectionType="Temporal">']
     for i, ti in enumerate(t):
         out.append(f'<Grid Name="t{i}" GridType="Uniform"><Time Value="{ti:.10g}"/>')

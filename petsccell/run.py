@@ -349,6 +349,9 @@ class Simulation:
             if not all(np.all(np.isfinite(a)) for a in f.values()) or not all(np.isfinite(list(g.values()))):
                 self.failure = f"non-finite state at t = {t:.6g} min"
             obs = dae.model.observables(f, g)
+            stop = dae.model.stop_reason(t, f, g)
+            if stop and self.failure is None:
+                self.failure = stop
             diag = dae.model.diagnostics(f, g)
             for k, v in diag.items():
                 if np.ndim(v) == 0:

@@ -20,6 +20,7 @@ def synthetic(path):
     phi_f = np.linspace(0, 2 * np.pi, NP + 1)
     phi_c = 0.5 * (phi_f[1:] + phi_f[:-1])
     with h5py.File(path, "w") as f:
+        f.attrs["run_id"] = "abc123"
         f["t"] = t
         X, Y, C = [], [], []
         for ti in t:
@@ -91,8 +92,14 @@ def test_snapshots_animation_and_trajectory_files(tmp_path):
     png = plots2d.snapshots(str(h5), str(tmp_path / "snap.png"), times=(0, 2, 4))
     w, h = Image.open(png).size
     assert w > 1.5 * h                             # 3 columns of panels by 2 rows
-    gif = plots2d.animation(str(h5), str(tmp_path / "run.gif"), max_frames=3)
+    gif = plots2d.animation(str(h5), str(tmp_path / "run.gif"), max_frames=3, run_id="abc123")
     assert Image.open(gif).n_frames == 3
+    from petsccell import files
+    xmf = plots2d.write_xdmf(str(h5))
+    assert files.file_owner(gif) == (True, "abc123") and files.file_owner(xmf) == (True, "abc123")
+    other = tmp_path / "other.gif"
+    Image.new("RGB", (4, 4)).save(other)
+    assert files.file_owner(str(other)) == (False, "")          # not ours: claim() refuses it
     plots2d.trajectory(str(h5), str(tmp_path / "traj.png"))
     with pytest.raises(KeyError):
         with h5py.File(tmp_path / "bad.h5", "w") as f:
