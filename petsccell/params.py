@@ -195,6 +195,13 @@ PARAMS = [
           group="numerics"),
     Param("jac", "analytic", "", "Jacobian: analytic | fd (finite differences, colored)", kind="str",
           group="numerics", choices=("analytic", "fd")),
+    # --- solvers (petsccell/solvers.py, docs/solvers.md; PETSc's -ksp_/-pc_ options win) ---
+    Param("solver", "auto", "", "linear solver of every Newton step (auto: direct where parallel, "
+          "else bjacobi; docs/solvers.md)", kind="str",
+          group="numerics", choices=("auto", "direct", "redundant", "bjacobi", "fieldsplit_additive",
+                                     "fieldsplit_multiplicative", "fieldsplit_schur",
+                                     "fieldsplit_schur_amg")),
+    # --- end solvers ---
     Param("t_final", 200.0, "min", "final time (same as -ts_max_time; the latter wins)", group="run"),
     Param("perturb_amp", 0.05, "1", "signed relative amplitude of the odd initial theta perturbation "
           "(>0: more actin towards x = L; the high-actin side usually becomes the rear)",

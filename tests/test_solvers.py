@@ -1,0 +1,147 @@
+"""Linear solver configurations (petsccell/solvers.py): each one, on 1 and 2 ranks, runs
+the simplified model (options/simplified.opts, small N, short time) to the v_b of the
+1-rank LU run; the 2-rank default is a parallel solver, not PCREDUNDANT; the user's
+PETSc options win.
+
+Run as a script (``mpiexec -n 2 python tests/test_solvers.py NAME...``) it prints one JSON
+line per configuration: what the 2-rank test reads."""
+import json
+import os
+import subprocess
+import sys
+
+import petsc4py
+
+petsc4py.init([sys.argv[0]])
+
+import numpy as np  # noqa: E402
+import pytest  # noqa: E402
+from petsc4py import PETSc  # noqa: E402
+
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+from helpers import MPIEXEC, ROOT, clean_env, model  # noqa: E402
+
+from petsccell import params, solvers  # noqa: E402
+
+OPTS = os.path.join(ROOT, "options", "simplified.opts")
+SHORT = ["-cell_N", "40", "-cell_t_final", "30", "-cell_output_dt", "5", "-cell_perturb_amp", "0.2",
+         "-cell_progress", "0"]
+CONFIGS = [n for n in solvers.NAMES if n != "auto"]
+# Newton stops at rtol = atol = 1e-10 and the iterative configurations solve to ksp_rtol
+# 1e-8: runs agree to ~1e-9 of the v_b scale (measured: <= 3e-10 relative, 2026-12-16);
+# the test allows 1e-7, as test_fragment1d's fieldsplit test does
+TOL = 1e-7
+
+
+def run_case(solver, comm, extra=()):
+    return solvers.run(params.from_options_file(OPTS, SHORT + list(extra)), solver, comm)[1]
+
+
+def close(a, ref):
+    a, r = np.asarray(a), np.asarray(ref)
+    return a.shape == r.shape and np.max(np.abs(a - r)) <= TOL * np.max(np.abs(r))
+
+
+@pytest.fixture(scope="module")
+def ref():
+    return run_case("direct", PETSc.COMM_SELF)
+
+
+# ------------------------------------------------------------ the choices ----
+def test_names_are_the_cell_solver_choices():
+    assert set(solvers.NAMES) == set(params.PARAM_BY_NAME["solver"].choices)
+    assert params.build({}).solver == "auto"
+
+
+def test_default_by_ranks_and_build():
+    kinds = {"actin": "differential", "flow": "algebraic"}
+    assert solvers.expand("auto", kinds, 1, pkg="mumps")[0] == {"ksp_type": "preonly", "pc_type": "lu"}
+    o2, _ = solvers.expand("direct", kinds, 2, pkg="mumps")
+    assert (o2["pc_type"], o2["pc_factor_mat_solver_type"]) == ("lu", "mumps")
+    assert solvers.expand("direct", kinds, 2, pkg=None)[0]["pc_type"] == "redundant"
+    assert solvers.resolve("auto", 2) == ("direct" if solvers.parallel_direct() else "bjacobi")
+    assert solvers.resolve("auto", 1) == "direct"
+
+
+def test_this_build_has_a_parallel_direct_solver():
+    """.ci/bootstrap.sh builds PETSc against Debian's MUMPS and SuperLU_dist."""
+    assert PETSc.Sys.hasExternalPackage("mumps") and PETSc.Sys.hasExternalPackage("superlu_dist")
+    assert solvers.parallel_direct() == "mumps"
+
+
+def test_splits_from_the_declarations():
+    simp = solvers.group_kinds(*solvers.declarations(model()))
+    assert simp == {"actin": "differential", "integrin": "differential", "flow": "algebraic"}
+    full = solvers.group_kinds(*solvers.declarations(model(name="full")))
+    assert solvers.schur_blocks(full) == [("transport", ["actin", "myosin", "integrin"]),
+                                          ("constraint", ["flow"])]
+    star = solvers.group_kinds(*solvers.declarations(model(name="full", readings={"myosin": "star"})))
+    assert star["myosin"] == "algebraic"          # quasi-static myosin joins the constraint block
+    opts, splits = solvers.expand("fieldsplit_additive", simp, 1)
+    assert splits == [("actin", ["actin"]), ("integrin", ["integrin"]), ("flow", ["flow"])]
+    assert opts["fieldsplit_flow_pc_type"] == "lu" and opts["fieldsplit_actin_pc_type"] == "ilu"
+
+
+# ----------------------------------------------------------------- 1 rank ----
+@pytest.mark.parametrize("solver", CONFIGS)
+def test_one_rank_matches_lu(solver, ref):
+    r = run_case(solver, PETSc.COMM_SELF)
+    assert close(r["v_b"], ref["v_b"]), (r["v_b"][-1], ref["v_b"][-1])
+    if solver in ("direct", "redundant"):
+        assert (r["ksp"], r["pc"], r["linear_its"]) == ("preonly", "lu", r["newton_its"])
+    else:
+        assert r["ksp"] in ("gmres", "fgmres") and r["linear_its"] >= r["newton_its"]
+    if solver.startswith("fieldsplit_schur"):
+        assert r["splits"] == ["fieldsplit_transport_", "fieldsplit_constraint_"]
+        assert r["sub_pc"][0] == ("gamg" if solver.endswith("amg") else "ilu")
+    elif solver.startswith("fieldsplit"):
+        assert r["splits"] == ["fieldsplit_actin_", "fieldsplit_integrin_", "fieldsplit_flow_"]
+
+
+def test_user_options_win(ref):
+    opts = PETSc.Options()
+    opts.setValue("pc_type", "lu")
+    opts.setValue("ksp_type", "preonly")
+    try:
+        r = run_case("fieldsplit_schur", PETSc.COMM_SELF)
+        leaked = [k for k in opts.getAll() if k.startswith("fieldsplit_")]
+    finally:
+        opts.delValue("pc_type")
+        opts.delValue("ksp_type")
+    assert (r["ksp"], r["pc"]) == ("preonly", "lu") and leaked == []
+    assert close(r["v_b"], ref["v_b"])
+
+
+def test_sub_solver_option_of_the_user_is_kept():
+    opts = PETSc.Options()
+    opts.setValue("fieldsplit_transport_pc_type", "jacobi")
+    try:
+        r = run_case("fieldsplit_schur", PETSc.COMM_SELF)
+        assert opts.getString("fieldsplit_transport_pc_type") == "jacobi"
+    finally:
+        opts.delValue("fieldsplit_transport_pc_type")
+    assert r["sub_pc"][0] == "jacobi"
+
+
+# ---------------------------------------------------------------- 2 ranks ----
+@pytest.mark.mpi
+def test_two_ranks_match_one_rank_lu(ref):
+    cmd = [*MPIEXEC, "-n", "2", sys.executable, os.path.abspath(__file__), "auto", *CONFIGS]
+    p = subprocess.run(cmd, capture_output=True, text=True, timeout=600, cwd=ROOT, env=clean_env())
+    assert p.returncode == 0, p.stderr[-3000:]
+    res = {r["solver"]: r for r in (json.loads(line) for line in p.stdout.splitlines() if line.startswith("{"))}
+    assert set(res) == {"auto", *CONFIGS}
+    for name, r in res.items():
+        assert r["ranks"] == 2
+        assert close(r["v_b"], ref["v_b"]), (name, r["v_b"][-1], ref["v_b"][-1])
+    d = res["auto"]
+    assert (d["used"], d["ksp"], d["pc"], d["package"]) == ("direct", "preonly", "lu", "mumps")
+    assert res["redundant"]["pc"] == "redundant"
+    assert res["bjacobi"]["pc"] == "bjacobi" and res["bjacobi"]["linear_its"] > res["bjacobi"]["newton_its"]
+
+
+if __name__ == "__main__":
+    for name in sys.argv[1:]:
+        r = run_case(name, PETSc.COMM_WORLD)
+        if PETSc.COMM_WORLD.getRank() == 0:
+            print(json.dumps(r), flush=True)
