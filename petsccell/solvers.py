@@ -31,6 +31,7 @@ import numpy as np
 from petsc4py import PETSc
 
 from .fields import split_groups
+from .params import ParamError
 
 NAMES = ("auto", "direct", "redundant", "bjacobi", "fieldsplit_additive",
          "fieldsplit_multiplicative", "fieldsplit_schur", "fieldsplit_schur_amg")
@@ -62,7 +63,7 @@ def resolve(name, size):
     if name in (None, "", "auto"):
         return "direct" if size == 1 or parallel_direct() else "bjacobi"
     if name not in NAMES:
-        raise ValueError(f"unknown solver configuration '{name}' (one of {', '.join(NAMES)})")
+        raise ParamError(f"-cell_solver: '{name}' is not one of {', '.join(NAMES)}")
     return name
 
 
@@ -82,22 +83,29 @@ def declarations(dae):
 
 
 def group_kinds(fields, globals_):
-    """Ordered field groups -> 'differential' (some unknown has a time derivative) or
-    'algebraic' (algebraic fields and global unknowns only)."""
+    """Ordered field groups -> 'differential' (some unknown has a time derivative),
+    'algebraic' (algebraic fields, with or without global unknowns) or 'global' (global
+    unknowns only, e.g. the conserved-quantity multipliers of steady mode)."""
     out = {}
     for name, (fis, _gks) in split_groups(fields, globals_).items():
-        diff = any(fields[i].kind == "differential" for i in fis)
-        out[name] = "differential" if diff else "algebraic"
+        if not fis:
+            out[name] = "global"
+        elif any(fields[i].kind == "differential" for i in fis):
+            out[name] = "differential"
+        else:
+            out[name] = "algebraic"
     return out
 
 
 def schur_blocks(kinds):
     """The two splits of the Schur configurations: transport (the differential groups)
-    and constraint (the algebraic groups: the flow block), each a list of group names."""
+    and constraint (the algebraic and global-only groups: the flow block, and in steady
+    mode the multipliers), each a list of group names."""
     tr = [g for g, k in kinds.items() if k == "differential"]
-    co = [g for g, k in kinds.items() if k == "algebraic"]
+    co = [g for g, k in kinds.items() if k != "differential"]
     if not tr or not co:
-        raise ValueError("the Schur configurations need differential and algebraic field groups")
+        raise ParamError("-cell_solver fieldsplit_schur*: the model needs field groups with and "
+                         "without time derivatives (use -cell_solver direct)")
     return [("transport", tr), ("constraint", co)]
 
 
@@ -140,6 +148,10 @@ def expand(name, kinds, size, rtol=1e-8, pkg="?"):
     opts = {"ksp_type": "fgmres", **it, "pc_type": "fieldsplit"}
     if name in ("fieldsplit_additive", "fieldsplit_multiplicative"):
         opts["pc_fieldsplit_type"] = name.split("_")[1]
+        lone = [g for g, k in kinds.items() if k == "global"]
+        if lone:       # a block of global unknowns only has a zero diagonal block
+            raise ParamError(f"-cell_solver {name}: the split group '{lone[0]}' has global unknowns "
+                             f"only (zero diagonal block); use -cell_solver fieldsplit_schur")
         splits = [(g, [g]) for g in kinds]
         for g, k in kinds.items():
             sub = _direct_opts(size, pkg) if k == "algebraic" else _transport_opts(size)
@@ -158,7 +170,7 @@ def expand(name, kinds, size, rtol=1e-8, pkg="?"):
                      "fieldsplit_constraint_ksp_max_it": "50",
                      **{f"fieldsplit_constraint_{k}": v for k, v in sc.items() if k != "ksp_type"}})
         return opts, splits
-    raise ValueError(f"unknown solver configuration '{name}' (one of {', '.join(NAMES)})")
+    raise ParamError(f"-cell_solver: '{name}' is not one of {', '.join(NAMES)}")
 
 
 # ------------------------------------------------------------------ apply ----

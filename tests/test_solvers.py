@@ -123,6 +123,39 @@ def test_sub_solver_option_of_the_user_is_kept():
     assert r["sub_pc"][0] == "jacobi"
 
 
+# ------------------------------------------------- steady Newton (1 rank) ----
+def test_steady_solve_with_a_multiplier():
+    """The steady KSP (no DM; a conserved-myosin multiplier, a global-only split group):
+    the Schur and block-Jacobi configurations reach the direct solve's state; the per-group
+    ones refuse with one line (zero diagonal block)."""
+    from helpers import simulate
+    from petsccell.continuation import SteadySolver, steady_model_from
+    s = simulate({"model": "full", "N": 40, "t_final": 200.0, "output_dt": 50.0, "perturb_amp": 0.0,
+                  "perturb_sym": 0.1, "mu": 10.0})
+    states = {}
+    for name in ("direct", "bjacobi", "fieldsplit_schur", "fieldsplit_additive"):
+        sm, Xs = steady_model_from(s.model, s.X)
+        S = SteadySolver(sm, param="Adh0")
+        try:
+            solvers.configure(S.ksp, sm, name, role="steady")
+        except params.ParamError as e:
+            states[name] = str(e)
+            continue
+        S.ksp.setFromOptions()
+        try:
+            states[name] = (S.solve(Xs).X, S.ksp.getIterationNumber())
+        finally:
+            solvers.reset()
+    X0 = states["direct"][0]
+    for name in ("bjacobi", "fieldsplit_schur"):
+        X, its = states[name]
+        d = X.copy()
+        d.axpy(-1.0, X0)
+        assert d.norm(PETSc.NormType.INFINITY) <= 1e-8 * X0.norm(PETSc.NormType.INFINITY)
+        assert its >= 1
+    assert "'conserved' has global unknowns only" in states["fieldsplit_additive"]
+
+
 # ---------------------------------------------------------------- 2 ranks ----
 @pytest.mark.mpi
 def test_two_ranks_match_one_rank_lu(ref):
