@@ -1,5 +1,6 @@
 # petsccell: `make run` runs the main job, `make test` runs the tests.  Both set up
-# .venv first (PETSc/petsc4py built by pip once per machine, then taken from pip's cache).
+# .venv first (.ci/bootstrap.sh: PETSc with MUMPS/SuperLU_dist and petsc4py built once per
+# machine and configuration into ~/.cache/petsccell/wheels/<hash>/, then installed from there).
 VENV   := .venv
 PY     := $(VENV)/bin/python
 CELL   := $(VENV)/bin/petsccell
@@ -7,6 +8,7 @@ CELL   := $(VENV)/bin/petsccell
 .PHONY: setup test test-fast run figures bench clean help
 
 help:
+	@echo "make setup   .venv with PETSc (MUMPS, SuperLU_dist), petsc4py, petsccell (about 30 min the first time on a machine)"
 	@echo "make run     main job: simplified-model polarization -> runs/simplified.{h5,png}"
 	@echo "make test    the test suite (pytest, includes 2-rank MPI tests)"
 	@echo "make figures regenerate every figure under runs/"

@@ -113,7 +113,7 @@ build_wheel() {   # build_wheel <pkg>==<version>: into $WHEELS (atomic), without
   local spec=$1 tmp tb
   tmp=$(mktemp -d "$WHEELS/.build.XXXXXX")
   tb=$(date +%s)
-  log "building $spec into $WHEELS (PETSc ~10 min, petsc4py ~5 min on 2 cores)"
+  log "building $spec into $WHEELS (on 2 cores: PETSc 8-21 min, petsc4py 9-13 min, measured)"
   if ! PETSC_CONFIGURE_OPTIONS="$CONFIGURE" "${PIP[@]}" wheel --no-build-isolation --no-cache-dir \
         --no-deps -w "$tmp" "$spec" > "$tmp/build.log" 2>&1; then
     tail -n 40 "$tmp/build.log" >&2

@@ -58,10 +58,13 @@ def amg():
     return "hypre" if PETSc.Sys.hasExternalPackage("hypre") else "gamg"
 
 
-def resolve(name, size):
-    """The configuration ``auto`` stands for on ``size`` ranks (other names unchanged)."""
+def resolve(name, size, pkg="?"):
+    """The configuration ``auto`` stands for on ``size`` ranks (other names unchanged);
+    ``pkg``: the parallel direct package ('?' = this build's)."""
     if name in (None, "", "auto"):
-        return "direct" if size == 1 or parallel_direct() else "bjacobi"
+        if pkg == "?":
+            pkg = parallel_direct()
+        return "direct" if size == 1 or pkg else "bjacobi"
     if name not in NAMES:
         raise ParamError(f"-cell_solver: '{name}' is not one of {', '.join(NAMES)}")
     return name
@@ -136,7 +139,7 @@ def expand(name, kinds, size, rtol=1e-8, pkg="?"):
     ``kinds`` (``group_kinds``).  ``pkg``: the parallel direct package ('?' = this build's)."""
     if pkg == "?":
         pkg = parallel_direct()
-    name = resolve(name, size) if name == "auto" else name
+    name = resolve(name, size, pkg)
     if name == "direct":
         return _direct_opts(size, pkg), []
     if name == "redundant":

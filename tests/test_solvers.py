@@ -59,6 +59,8 @@ def test_default_by_ranks_and_build():
     o2, _ = solvers.expand("direct", kinds, 2, pkg="mumps")
     assert (o2["pc_type"], o2["pc_factor_mat_solver_type"]) == ("lu", "mumps")
     assert solvers.expand("direct", kinds, 2, pkg=None)[0]["pc_type"] == "redundant"
+    assert solvers.expand("auto", kinds, 2, pkg=None)[0]["pc_type"] == "bjacobi"
+    assert solvers.expand("auto", kinds, 2, pkg="superlu_dist")[0]["pc_factor_mat_solver_type"] == "superlu_dist"
     assert solvers.resolve("auto", 2) == ("direct" if solvers.parallel_direct() else "bjacobi")
     assert solvers.resolve("auto", 1) == "direct"
 
