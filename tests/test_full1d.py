@@ -23,7 +23,9 @@ def test_jacobian_matches_finite_differences(vals, rd):
     vb = m.global_index("v_b")
     assert rel_frob(A[vb, :], D[vb, :]) <= 1e-6
     assert rel_frob(A[:, vb], D[:, vb]) <= 1e-6
-    tips = np.concatenate([m.gindex(j, np.arange(m.dof)) for j in (0, 1, m.N - 1, m.N)])
+    N = m.P.N
+    perm = m.natural_permutation()                       # natural (point, field) -> PETSc index
+    tips = np.concatenate([perm[j * m.dof + np.arange(m.dof)] for j in (0, 1, N - 1, N)])
     assert rel_frob(A[tips, :], D[tips, :]) <= 1e-6
 
 
@@ -33,7 +35,8 @@ def tip_records(s):
 
 
 def test_pulse_run_conserves_myosin_and_force_balance():
-    s = simulate({"model": "full", "N": 60, "t_final": 6.0, "output_dt": 0.25, "perturb_amp": 0.0,
+    s = simulate({"model": "full", "N": 60, "t_final": 6.0, "output_dt": 0.25, "output_project": True,
+                  "perturb_amp": 0.0,
                   "perturb_sym": 0.1, "pulse_rate": 50.0, "pulse_start": 1.0, "pulse_duration": 0.5})
     d = tip_records(s)
     M = d["diagnostics/myosin_total"]
@@ -52,9 +55,9 @@ def test_right_half_cell_condition_holds():
     f, g = m.gather(s.X)
     from petsccell import laws
     h, N = P.h, P.N
-    th, mb, p, v = f["theta"][:-1], f["m_b"][:-1], f["p"][:-1], f["v"]
+    th, mb, p, v = f["theta"], f["m_b"], f["p"], f["v"]
     Sig = P.mu * th[-1] * (v[N] - v[N - 1]) / h + P.psi0 * th[-1] * mb[-1] - laws.swelling(th[-1], P)[0] - p[-1]
-    _, tauR = m.tensions(g["v_b"])
+    _, tauR = m.model.tensions(g["v_b"])
     Phi = P.Phi0 * f["c_sa"][N - 1] * th[-1]
     res = -tauR - Sig - 0.5 * h * Phi * (P.kappa * v[N] + g["v_b"])
     assert abs(res) <= 1e-9 * max(abs(Sig), P.tau0)
@@ -81,8 +84,8 @@ def complementarity(d, side):
 def test_tip_stalls_exactly_when_polymerization_is_too_weak():
     """pi0 from the table: p^f + p^c < tension, the unconstrained tip law would give V < 0;
     the complementarity row keeps V = 0 exactly with r V - D >= 0 (no clipping)."""
-    s = simulate({"model": "full", "N": 40, "t_final": 5.0, "output_dt": 1.0, "perturb_amp": 0.0},
-                 {"pi0": "table", "stress_scale": "one"})
+    s = simulate({"model": "full", "N": 40, "t_final": 5.0, "output_dt": 1.0, "perturb_amp": 0.0,
+                  "output_project": True}, {"pi0": "table", "stress_scale": "one"})
     d = tip_records(s)
     for side in ("left", "right"):
         V, G = complementarity(d, side)
@@ -97,7 +100,7 @@ def test_tip_switches_between_active_and_stalled():
     theta kappa_Gamma tau0 ~ 0.9 Pa): the left tip stalls while the right one polymerizes;
     at every record V >= 0, rV - D >= -tol, V (rV - D) ~ 0."""
     s = simulate({"model": "full", "N": 40, "t_final": 10.0, "output_dt": 0.5, "perturb_amp": 0.0,
-                  "stim_poly": -0.995}, {"stress_scale": "one"})
+                  "stim_poly": -0.995, "output_project": True}, {"stress_scale": "one"})
     d = tip_records(s)
     VL, GL = complementarity(d, "left")
     VR, GR = complementarity(d, "right")
