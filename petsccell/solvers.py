@@ -244,6 +244,10 @@ def configure(ksp, dae=None, solver=None, role="ts"):
     Returns the configuration name used ('auto' resolved)."""
     size = ksp.getComm().getSize()
     name = resolve(solver or solver_name(dae), size)
+    if role == "init" and name == "fieldsplit_schur_amg":
+        # the transport rows of the consistent-initialization system are fixed (identity):
+        # nothing for AMG to coarsen (GAMG's setup fails on 2 ranks); ILU/ASM is exact there
+        name = "fieldsplit_schur"
     needs_fields = name.startswith("fieldsplit")
     kinds = group_kinds(*declarations(dae)) if needs_fields else {}
     opts, splits = expand(name, kinds, size, rtol=RTOL[role])
@@ -270,10 +274,24 @@ def configure(ksp, dae=None, solver=None, role="ts"):
     return name
 
 
+ROLE_BY_PREFIX = (("eig_", "eig"), ("steady_", "steady"), ("init_", "init"))
+
+
+def role_of(ksp):
+    """The role of a KSP from its options prefix (eig_, steady_, init_; else ts)."""
+    prefix = ksp.getOptionsPrefix() or ""
+    for end, role in ROLE_BY_PREFIX:
+        if prefix.endswith(end):
+            return role
+    return "ts"
+
+
 def direct(ksp, dae=None):
-    """A direct solve of the whole system: LU on one rank; on several ranks MUMPS (else
-    SuperLU_dist) when the build has one, else PCREDUNDANT."""
-    configure(ksp, dae, solver="direct")
+    """The default linear solver of a KSP petsccell creates: ``configure`` with the DAE's
+    ``-cell_solver`` (default ``auto``: LU on one rank; MUMPS, else SuperLU_dist, on several
+    ranks) and the role read from the KSP's prefix.  The name is the core's entry point
+    (run, dae, continuation, stability call it before their ``setFromOptions``)."""
+    configure(ksp, dae, role=role_of(ksp))
     return ksp
 
 
@@ -291,27 +309,21 @@ def describe(ksp):
 
 # ------------------------------------------------------------------ study ----
 def run(P, solver, comm=None, log=None):
-    """Run ``P`` (a parameter set) with the TS linear solver of configuration ``solver``;
-    returns (simulation, facts): the configuration used, KSP/PC types (factor package,
-    splits and their PC types), Newton and linear iterations, v_b records (rank 0)."""
+    """Run ``P`` (a parameter set) with ``-cell_solver solver`` (every KSP of the run:
+    consistent initialization and time steps); returns (simulation, facts): the
+    configuration used, the TS's KSP/PC types (factor package, splits and their PC
+    types), steps, Newton and linear iterations of the TS, headline records (rank 0)."""
+    from . import params
     from .run import Simulation
 
-    class Configured(Simulation):
-        def make_ts(self):
-            ts = super().make_ts()
-            ksp = ts.getSNES().getKSP()
-            self.solver_used = configure(ksp, self.model, solver)
-            ksp.setFromOptions()
-            return ts
-
     comm = comm or PETSc.COMM_WORLD
-    sim = Configured(P, comm=comm, log=log or (lambda *a, **k: None))
+    sim = Simulation(params.with_values(P, solver=solver), comm=comm, log=log or (lambda *a, **k: None))
     try:
         stats = sim.run()
         ksp = sim.ts.getSNES().getKSP()
         pc = ksp.getPC()
-        out = {"solver": solver, "used": sim.solver_used, "ksp": ksp.getType(), "pc": pc.getType(),
-               "ranks": comm.getSize(), "steps": int(stats["steps"]),
+        out = {"solver": solver, "used": resolve(solver, comm.getSize()), "ksp": ksp.getType(),
+               "pc": pc.getType(), "ranks": comm.getSize(), "steps": int(stats["steps"]),
                "newton_its": int(stats["newton_its"]), "linear_its": int(stats["linear_its"]),
                "wall_time": float(stats["wall_time"]), "v_b": [float(v) for _, v in sim.records]}
         if pc.getType() == "lu":
