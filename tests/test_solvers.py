@@ -28,9 +28,9 @@ SHORT = ["-cell_N", "40", "-cell_t_final", "30", "-cell_output_dt", "5", "-cell_
          "-cell_progress", "0"]
 CONFIGS = [n for n in solvers.NAMES if n != "auto"]
 # Newton stops at rtol = atol = 1e-10 and the iterative configurations solve to ksp_rtol
-# 1e-8: runs agree to ~1e-9 of the v_b scale (measured: <= 3e-10 relative, 2026-12-16);
-# the test allows 1e-7, as test_fragment1d's fieldsplit test does
-TOL = 1e-7
+# 1e-8, so the runs may differ at the 1e-10 level; measured (2026-12-16): <= 4e-12 of
+# max |v_b| on 1 and 2 ranks (bjacobi on 2 ranks the largest)
+TOL = 1e-9
 
 
 def run_case(solver, comm, extra=()):
@@ -51,6 +51,15 @@ def ref():
 def test_names_are_the_cell_solver_choices():
     assert set(solvers.NAMES) == set(params.PARAM_BY_NAME["solver"].choices)
     assert params.build({}).solver == "auto"
+
+
+def test_bad_solver_name_is_one_line_exit_2(tmp_path):
+    from helpers import run_cli
+    r = run_cli(["-cell_solver", "lu", "-cell_N", "16", "-cell_t_final", "1",
+                 "-cell_output", str(tmp_path / "x.h5")])
+    lines = [line for line in r.stderr.splitlines() if line.startswith("petsccell")]
+    assert r.returncode == 2 and len(lines) == 1 and "-cell_solver: 'lu' is not one of" in lines[0]
+    assert "Traceback" not in r.stderr
 
 
 def test_default_by_ranks_and_build():
