@@ -368,7 +368,14 @@ def main(argv=None):
             db.getString(k, "")
     comm = PETSc.COMM_WORLD
     for name in names or NAMES:
-        _, r = run(P, name, comm)
+        try:
+            _, r = run(P, name, comm)
+        except Exception as e:          # a configuration that fails is a result: report it
+            if comm.getRank() == 0:
+                msg = str(e).strip().splitlines()
+                print(json.dumps({"solver": name, "ranks": comm.getSize(),
+                                  "failed": msg[-1] if msg else type(e).__name__}), flush=True)
+            continue
         if comm.getRank() == 0:
             r["v_b_final"] = r["v_b"][-1] if r["v_b"] else float("nan")
             r["linear_per_newton"] = r["linear_its"] / max(r["newton_its"], 1)
