@@ -61,9 +61,11 @@ class SteadySolver:
         self.log = log
         self.tol = tol
         self.max_it = max_it
-        self.J = model.matrix().duplicate()
+        self.J = model.jacobian_duplicate()
         from . import solvers
         self.ksp = PETSc.KSP().create(comm=model.comm)
+        self.ksp.setDM(model.new_dm())          # field splits (-steady_pc_type fieldsplit)
+        self.ksp.setDMActive(PETSc.KSP.DMActive.ALL, False)   # operators come from setOperators
         self.ksp.setOptionsPrefix("steady_")
         solvers.direct(self.ksp, model)
         self.ksp.setFromOptions()
@@ -101,7 +103,8 @@ class SteadySolver:
 
     def jacobian(self, X):
         self.counters["jacobian"] += 1
-        self.m.eval_jacobian(0.0, X, self.Xd, 0.0, self.J)
+        if self.m.eval_jacobian(0.0, X, self.Xd, 0.0, self.J):
+            self.ksp.reset()                   # the pattern grew
         self.ksp.setOperators(self.J)
 
     def dF_dmu(self, X, out):
