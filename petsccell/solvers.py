@@ -178,6 +178,7 @@ def expand(name, kinds, size, rtol=1e-8, pkg="?"):
 
 # ------------------------------------------------------------------ apply ----
 _ours = {}          # KSP prefix -> {option name: value} this module put into the database
+_split_dms = set()  # handles of DMs whose field decomposition configure() set
 
 
 def _user_gave(db, key):
@@ -260,11 +261,27 @@ def configure(ksp, dae=None, solver=None, role="ts"):
         return name                       # the user's solver: no sub-solver defaults
     if splits:
         ises = dict(dae.split_ises())
-        pairs = []
-        for sname, groups in splits:
-            cat = np.sort(np.concatenate([ises[g].getIndices() for g in groups]))
-            pairs.append((sname, PETSc.IS().createGeneral(cat.astype(PETSc.IntType), comm=ksp.getComm())))
-        pc.setFieldSplitIS(*pairs)
+        idx = [(sname, np.sort(np.concatenate([ises[g].getIndices() for g in groups])).astype(PETSc.IntType))
+               for sname, groups in splits]
+        comm = ksp.getComm()
+
+        def decomposition(dm=None):
+            return ([n for n, _ in idx], [PETSc.IS().createGeneral(i, comm=comm) for _, i in idx], None)
+
+        names, iss, _ = decomposition()
+        pc.setFieldSplitIS(*zip(names, iss))
+        dm = pc.getDM()
+        if dm.handle:
+            # the solver's own DM (TS, algebraic SNES, steady KSP) answers with the same
+            # splits: a KSP reset (the Jacobian pattern grew) drops the PC's splits, and
+            # PCFIELDSPLIT then asks the DM
+            dm.setCreateFieldDecomposition(decomposition)
+            _split_dms.add(dm.handle)
+    elif dae is not None and pc.getDM().handle in _split_dms:
+        # an earlier configuration of this DM set its splits: back to the field groups
+        _split_dms.discard(pc.getDM().handle)
+        pc.getDM().setCreateFieldDecomposition(
+            lambda dm=None: tuple(map(list, zip(*dae.split_ises()))) + (None,))
     mine = _ours.setdefault(prefix, {})
     for key, value in opts.items():
         full = prefix + key
