@@ -160,7 +160,7 @@ def build_params(options_file=None, extra=(), root=None):
             os.chdir(root)
         if options_file:
             return _params.from_options_file(options_file, extra)
-        return _params.from_options(_params.TokenOptions(extra))
+        return _params.from_tokens(extra)
     finally:
         os.chdir(cwd)
 

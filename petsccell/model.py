@@ -22,7 +22,8 @@ class Model:
     headline = ""
 
     def __init__(self, P):
-        self.P = P
+        # the layers a model may read: physics, grid, numerics (params.Params.for_model)
+        self.P = P.for_model() if hasattr(P, "for_model") else P
 
     # ------------------------------------------------------------- required ----
     def grid(self):  # pragma: no cover - abstract

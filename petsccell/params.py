@@ -374,15 +374,58 @@ def _check_bounds(p: Param, v):
             raise ParamError(f"-cell_{p.name} = {v:g} is too large: at most {hi} cells (memory and index range)")
 
 
+# --------------------------------------------------------------------------------------
+# Layers: what a model may read (physics, grid, numerics) and what only drivers read
+# --------------------------------------------------------------------------------------
+LAYERS = ("physics", "grid", "numerics", "driver")
+_GRID = {"N", "Nr", "Nphi"}
+# the experiment's initial data and seeded noise are part of the model's physics
+_EXPERIMENT = {"perturb_amp", "perturb_sym", "perturb_time", "noise_amp", "noise_dt", "seed"}
+_LAYER_OF_GROUP = {"model": "physics", "protocol": "physics", "numerics": "numerics"}
+
+
+def layer_of(p: Param) -> str:
+    """The layer of a parameter: physics (the model's parameters, protocols and initial
+    data), grid (resolution), numerics (discretization and solver choices) or driver (run
+    length, output, restart, sweeps, continuation, convergence studies)."""
+    if p.name in _GRID:
+        return "grid"
+    if p.name in _EXPERIMENT:
+        return "physics"
+    if p.name == "starshape_min":
+        return "numerics"
+    return _LAYER_OF_GROUP.get(p.group, "driver")
+
+
 class Params(SimpleNamespace):
     """Resolved parameter set: attributes are the parameter names (table values, possibly
     overridden), the chosen readings (``P.readings[name]``) and the derived quantities
-    (``derive``).  Plain Python floats/strings; no PETSc."""
+    (``derive``).  Plain Python floats/strings; no PETSc.
+
+    The parameters come in layers (``layer_of``); ``layer(name)`` gives one layer as a
+    dict and ``for_model()`` the view a model is built with: everything but the driver
+    layer, so a model cannot depend on how long it is run or where it is written."""
 
     def as_attrs(self) -> dict:
         d = {k: v for k, v in vars(self).items() if k not in ("readings", "explicit", "_scaled", "_inputs")}
         d.update({f"reading:{k}": v for k, v in self.readings.items()})
         return d
+
+    def layer(self, name) -> dict:
+        if name not in LAYERS:
+            raise KeyError(f"no parameter layer '{name}' (one of {', '.join(LAYERS)})")
+        return {p.name: getattr(self, p.name) for p in PARAMS if layer_of(p) == name}
+
+    def for_model(self):
+        drv = {p.name for p in PARAMS if layer_of(p) == "driver"} - {"model"}
+        return ModelParams(**{k: v for k, v in vars(self).items() if k not in drv})
+
+
+class ModelParams(Params):
+    """The parameters a model sees (``Params.for_model``): no driver layer."""
+
+    def for_model(self):
+        return self
 
 
 def default_value(p: Param, readings: dict):
@@ -691,9 +734,37 @@ def _is_number(t):
         return False
 
 
+def from_tokens(tokens=(), files=()):
+    """The parameter set of option tokens and options files, without touching the global
+    options database: parsed by PETSc's own options code into a database of its own
+    (PetscOptionsCreate + PetscOptionsInsertString, nested -options_file included) once
+    PETSc is initialized, else by ``TokenOptions`` (the command line before PETSc starts).
+    The files are checked first (``read_options_file``: one clear line for a bad file)."""
+    for f in files:
+        read_options_file(f)
+    try:
+        from petsc4py import PETSc
+        ready = PETSc.Sys.isInitialized()
+    except ImportError:           # (no petsc4py: plain dict tests)
+        ready = False
+    if not ready:
+        return from_options(TokenOptions(tokens, files=files))
+    def q(t):                     # PETSc's tokenizer takes double quotes around a blank
+        t = str(t)
+        return f'"{t}"' if any(c.isspace() for c in t) else t
+
+    db = PETSc.Options()
+    db.create()
+    try:
+        db.insertString(" ".join([f"-options_file {q(f)}" for f in files] + [q(t) for t in tokens]))
+        return from_options(db)
+    finally:
+        db.destroy()
+
+
 def from_options_file(path, extra=()):
     """The parameter set of an options file plus extra tokens (e.g. ["-cell_N", "400"])."""
-    return from_options(TokenOptions(extra, files=[path]))
+    return from_tokens(extra, files=[path])
 
 
 def _parse(p: Param, raw: str):

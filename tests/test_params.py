@@ -121,3 +121,21 @@ def test_options_files_as_tokens(tmp_path):
     assert (P.N, P.Adh0, P.plot, P.perturb_amp, P.readings["psi_form"]) == (64, 2.0, True, -0.1, "exp")
     with pytest.raises(ParamError, match="cannot read options file"):
         params.from_options_file(str(tmp_path / "missing.opts"))
+
+
+def test_layers_partition_the_parameters_and_models_see_no_driver_options():
+    """Every parameter is in exactly one layer; a model is built with the physics, grid and
+    numerics layers only (it cannot depend on run length, output or sweeps)."""
+    from petsccell.models import MODELS
+    P = params.build({"N": 40, "t_final": 77.0, "Adh0": 2.0})
+    layers = {name: P.layer(name) for name in params.LAYERS}
+    names = [k for d in layers.values() for k in d]
+    assert sorted(names) == sorted(p.name for p in params.PARAMS) and len(names) == len(set(names))
+    assert layers["grid"]["N"] == 40 and layers["driver"]["t_final"] == 77.0
+    assert "Adh0" in layers["physics"] and "perturb_amp" in layers["physics"]
+    m = MODELS["simplified"](P)
+    assert m.P.Adh0 == 2.0 and m.P.h == pytest.approx(10.0 / 40)       # physics, grid, derived
+    for k in ("t_final", "output", "output_dt", "sweep", "cont_param", "restart"):
+        assert not hasattr(m.P, k), k
+    with pytest.raises(KeyError):
+        P.layer("output")
