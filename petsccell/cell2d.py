@@ -16,8 +16,8 @@ from .layout import ArrayState
 from .model import Model
 from .polar import OUTER, PolarGrid, Stencil
 
-FRAME = (Global("V_x", "um/min", "frame velocity, x", split="frame"),
-         Global("V_y", "um/min", "frame velocity, y", split="frame"))
+FRAME = (Global("V_x", "um/min", "frame velocity, x", split="flow", vector="V"),
+         Global("V_y", "um/min", "frame velocity, y", split="flow", vector="V"))
 EDGE_S = Field("S", "um^2", "edge unknown S = R^2/2 (area per radian), copied on every row",
                kind="differential", split="edge")
 
@@ -166,6 +166,10 @@ class Cell2D(Model):
                    Observable("force_balance_rel", "1", "|int F_v dA| / int |F_v| dA"),
                    Observable("min_cos_alpha", "1", "star-shape monitor min R/sqrt(R^2 + R'^2)"))
     headline = "speed"
+    # the whole-system LU is far too costly in 2-D (32 x 64: ~20 s): symmetric block
+    # Gauss-Seidel over the field groups, LU of the flow block (MUMPS on several ranks),
+    # ILU elsewhere (docs/solvers.md)
+    solver_hint = "fieldsplit_symmetric"
 
     def __init__(self, P):
         super().__init__(P)

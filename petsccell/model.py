@@ -20,6 +20,7 @@ class Model:
     CONSERVED: tuple = ()
     OBSERVABLES: tuple = ()
     headline = ""
+    solver_hint = None      # the -cell_solver configuration 'auto' means for this model (solvers.py)
 
     def __init__(self, P):
         # the layers a model may read: physics, grid, numerics (params.Params.for_model)

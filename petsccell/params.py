@@ -129,6 +129,9 @@ READING_BY_NAME = {r.name: r for r in READINGS}
 # Parameters.  Table values unless stated; 'depends' names the reading that picks the default.
 # --------------------------------------------------------------------------------------
 _M = "model"
+# the linear-solver configurations of petsccell/solvers.py (the one list; PETSc-free here)
+SOLVER_NAMES = ("auto", "direct", "redundant", "bjacobi", "fieldsplit_additive", "fieldsplit_multiplicative",
+                "fieldsplit_symmetric", "fieldsplit_schur", "fieldsplit_schur_amg")
 PARAMS = [
     # F-actin assembly, eqs. (Assembly), (BarbedEnds)
     Param("a_g", 30.0, "uM", "G-actin concentration"),
@@ -198,11 +201,9 @@ PARAMS = [
     Param("jac", "analytic", "", "Jacobian: analytic | fd (finite differences, colored)", kind="str",
           group="numerics", choices=("analytic", "fd")),
     # --- solvers (petsccell/solvers.py, docs/solvers.md; PETSc's -ksp_/-pc_ options win) ---
-    Param("solver", "auto", "", "linear solver of every Newton step (auto: direct where parallel, "
-          "else bjacobi; docs/solvers.md)", kind="str",
-          group="numerics", choices=("auto", "direct", "redundant", "bjacobi", "fieldsplit_additive",
-                                     "fieldsplit_multiplicative", "fieldsplit_schur",
-                                     "fieldsplit_schur_amg")),
+    Param("solver", "auto", "", "linear solver of every Newton step (auto: the model's choice, else "
+          "direct where parallel, else bjacobi; docs/solvers.md)", kind="str",
+          group="numerics", choices=SOLVER_NAMES),
     # --- end solvers ---
     Param("t_final", 200.0, "min", "final time (same as -ts_max_time; the latter wins)", group="run"),
     Param("perturb_amp", 0.05, "1", "signed relative amplitude of the odd initial theta perturbation "

@@ -33,13 +33,15 @@ from petsc4py import PETSc
 from .fields import split_groups
 from .params import ParamError
 
-NAMES = ("auto", "direct", "redundant", "bjacobi", "fieldsplit_additive",
-         "fieldsplit_multiplicative", "fieldsplit_schur", "fieldsplit_schur_amg")
+from .params import SOLVER_NAMES as NAMES
 
 # relative tolerance of the iterative configurations, by the role of the KSP: the Newton
 # iterations stop at rtol 1e-10 (TS, init) and the Arnoldi iteration needs accurate
 # inverses
 RTOL = {"ts": 1e-8, "init": 1e-8, "steady": 1e-10, "eig": 1e-12}
+# fieldsplit_symmetric in the time steps: an inexact Newton step of relative accuracy 1e-5
+# took as many Newton iterations as 1e-8 on the 2-D cell (64 x 128, docs/solvers.md)
+RTOL_SYMMETRIC_TS = 1e-5
 
 PARALLEL_DIRECT = ("mumps", "superlu_dist")   # in the order of preference
 
@@ -149,8 +151,9 @@ def expand(name, kinds, size, rtol=1e-8, pkg="?"):
         return ({"ksp_type": "gmres", **it, "pc_type": "bjacobi", "sub_ksp_type": "preonly",
                  "sub_pc_type": "lu"}, [])
     opts = {"ksp_type": "fgmres", **it, "pc_type": "fieldsplit"}
-    if name in ("fieldsplit_additive", "fieldsplit_multiplicative"):
-        opts["pc_fieldsplit_type"] = name.split("_")[1]
+    if name in ("fieldsplit_additive", "fieldsplit_multiplicative", "fieldsplit_symmetric"):
+        opts["pc_fieldsplit_type"] = {"fieldsplit_symmetric": "symmetric_multiplicative"}.get(
+            name, name.split("_")[1])
         lone = [g for g, k in kinds.items() if k == "global"]
         if lone:       # a block of global unknowns only has a zero diagonal block
             raise ParamError(f"-cell_solver {name}: the split group '{lone[0]}' has global unknowns "
@@ -194,6 +197,7 @@ def _drop(db, entries):
 
 _FS_TYPE = {"additive": PETSc.PC.CompositeType.ADDITIVE,
             "multiplicative": PETSc.PC.CompositeType.MULTIPLICATIVE,
+            "symmetric_multiplicative": PETSc.PC.CompositeType.SYMMETRIC_MULTIPLICATIVE,
             "schur": PETSc.PC.CompositeType.SCHUR}
 # options of the KSP itself and of its PC: set through the API (no database entry)
 _TOP = ("ksp_type", "pc_type", "ksp_rtol", "ksp_atol", "ksp_max_it", "ksp_gmres_restart",
@@ -244,14 +248,19 @@ def configure(ksp, dae=None, solver=None, role="ts"):
     The fieldsplit configurations need ``dae`` (its declarations and ``split_ises()``).
     Returns the configuration name used ('auto' resolved)."""
     size = ksp.getComm().getSize()
-    name = resolve(solver or solver_name(dae), size)
+    name = solver or solver_name(dae)
+    hint = getattr(getattr(dae, "model", None), "solver_hint", None)
+    if name in (None, "", "auto") and hint:
+        name = hint                       # the model's own choice for 'auto' (2-D: no whole LU)
+    name = resolve(name, size)
     if role == "init" and name == "fieldsplit_schur_amg":
         # the transport rows of the consistent-initialization system are fixed (identity):
         # nothing for AMG to coarsen (GAMG's setup fails on 2 ranks); ILU/ASM is exact there
         name = "fieldsplit_schur"
     needs_fields = name.startswith("fieldsplit")
     kinds = group_kinds(*declarations(dae)) if needs_fields else {}
-    opts, splits = expand(name, kinds, size, rtol=RTOL[role])
+    rtol = RTOL_SYMMETRIC_TS if (name == "fieldsplit_symmetric" and role == "ts") else RTOL[role]
+    opts, splits = expand(name, kinds, size, rtol=rtol)
     pc = ksp.getPC()
     _top_level(ksp, pc, opts)
     prefix = ksp.getOptionsPrefix() or ""
