@@ -581,20 +581,21 @@ class DAE:
             keep |= valid & ~(v2 == 0.0)                      # (NaN counts as nonzero)
             self._coo_valid = valid
             self._keep = keep
+            self._set_pattern_index()
             self._pattern = 0
             self._mat_pattern = {}
             J = PETSc.Mat().create(comm=self.comm)
             J.setSizes(((self.nloc, self.ntot), (self.nloc, self.ntot)))
             J.setType(PETSc.Mat.Type.AIJ)
             self._preallocate(J)
-            J.setValuesCOO(np.zeros(int(keep.sum())), addv=PETSc.InsertMode.INSERT_VALUES)
+            J.setValuesCOO(np.zeros(len(self._keep_idx)), addv=PETSc.InsertMode.INSERT_VALUES)
             J.assemble()
             self._J = J
             X.destroy()
             Xd.destroy()
         elif self._mat_pattern.get(self._J.handle) != self._pattern:
             self._preallocate(self._J)          # the pattern grew since (collective)
-            self._J.setValuesCOO(np.zeros(int(self._keep.sum())), addv=PETSc.InsertMode.INSERT_VALUES)
+            self._J.setValuesCOO(np.zeros(len(self._keep_idx)), addv=PETSc.InsertMode.INSERT_VALUES)
             self._J.assemble()
         return self._J
 
@@ -610,10 +611,14 @@ class DAE:
         g = {k: v + 1e-3 * sc.get(k, 1.0) * rng.uniform(-1.0, 1.0) for k, v in sorted(g.items())}
         self.scatter(f, g, X)
 
+    def _set_pattern_index(self):
+        self._keep_idx = np.flatnonzero(self._keep)
+        self._drop_idx = np.flatnonzero(self._coo_valid & ~self._keep)
+
     def _preallocate(self, J):
         I, Jc, _ = self._coo
-        k = self._keep
-        J.setPreallocationCOO(I[k].copy(), Jc[k].copy())
+        k = self._keep_idx
+        J.setPreallocationCOO(I[k], Jc[k])
         J.setOption(PETSc.Mat.Option.NEW_NONZERO_ALLOCATION_ERR, True)
         self._mat_pattern[J.handle] = self._pattern
 
@@ -640,17 +645,19 @@ class DAE:
             zero, one = fixed
             vals[zero] = 0.0
             vals[one] = 1.0
-        new = self._coo_valid & ~self._keep & (vals != 0.0) & np.isfinite(vals)
-        grow = bool(new.any())
+        dv = vals[self._drop_idx]                 # the entries left out of the pattern
+        hit = (dv != 0.0) & np.isfinite(dv)
+        grow = bool(hit.any())
         if self.size > 1:
             grow = self.mpi.allreduce(grow, op=_lor())
         if grow:                      # an entry left out of the pattern became nonzero
-            self._keep = self._keep | new
+            self._keep[self._drop_idx[hit]] = True
+            self._set_pattern_index()
             self._pattern += 1
         changed = self._mat_pattern.get(J.handle) != self._pattern
         if changed:
             self._preallocate(J)
-        J.setValuesCOO(vals[self._keep], addv=PETSc.InsertMode.INSERT_VALUES)
+        J.setValuesCOO(vals[self._keep_idx], addv=PETSc.InsertMode.INSERT_VALUES)
         J.assemble()
         return changed
 
