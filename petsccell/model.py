@@ -20,9 +20,11 @@ class Model:
     CONSERVED: tuple = ()
     OBSERVABLES: tuple = ()
     headline = ""
+    solver_hint = None      # the -cell_solver configuration 'auto' means for this model (solvers.py)
 
     def __init__(self, P):
-        self.P = P
+        # the layers a model may read: physics, grid, numerics (params.Params.for_model)
+        self.P = P.for_model() if hasattr(P, "for_model") else P
 
     # ------------------------------------------------------------- required ----
     def grid(self):  # pragma: no cover - abstract
@@ -71,6 +73,15 @@ class Model:
     def at_breakpoint(self, t, f, g):
         """State change at a protocol switch time t: (f, g, message) or None."""
         return None
+
+    def stop_reason(self, t, f, g):
+        """One line if the run must stop at this record (e.g. the 2-D map about to lose its
+        star shape), else None.  Checked by the driver at every record."""
+        return None
+
+    def summary(self):
+        """One line for the run's banner: the configuration, grid and key parameters."""
+        return f"grid {' x '.join(map(str, self.grid().shape))}"
 
     def indicators(self, f, g):
         """Further scalar indicators for sweep tables (default: none)."""

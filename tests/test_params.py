@@ -43,10 +43,18 @@ def test_readings_pick_defaults_and_explicit_values_win():
     assert (P.kappa, P.pi0_f, P.readings["R_scale"]) == (0.5, 0.0125, "amax2")
 
 
-def test_every_reading_has_its_option_and_a_printed_choice():
+def test_every_reading_is_selected_by_its_option():
+    """Each choice of each reading given as -cell_<option> reaches the parameter set (and a
+    wrong choice is refused): fails if a reading's option is not wired to it."""
     for r in params.READINGS:
-        assert params.reading_option(r) in params.KNOWN_OPTIONS
         assert r.default in r.choices and r.printed in r.choices
+        for ch in r.choices:
+            o = FakeOptions({f"cell_{params.reading_option(r)}": ch})
+            P = params.from_options(o)
+            assert P.readings[r.name] == ch, (r.name, ch)
+            assert f"cell_{params.reading_option(r)}" in o.read
+        with pytest.raises(ParamError, match="not one of"):
+            params.from_options(FakeOptions({f"cell_{params.reading_option(r)}": "no-such-choice"}))
 
 
 def test_from_options_parses_and_marks_read():
@@ -59,7 +67,14 @@ def test_from_options_parses_and_marks_read():
 
 @pytest.mark.parametrize("kw,match", [
     (dict(D_f="-1"), "must be > 0"),
-    (dict(alpha="-5"), "must be >= 0"),
+    (dict(k_on="-5"), "must be >= 0"),
+    (dict(alpha="0"), "must be > 0"),
+    (dict(Adh0="0"), "must be > 0"),
+    (dict(N="1e12"), "at most 1000000 cells"),
+    (dict(N="3000000000"), "at most 1000000 cells"),
+    (dict(cont_points="1"), r"must be at least 2 \(largest number of points\)"),
+    (dict(perturb_amp="20"), "perturbation factor"),
+    (dict(perturb_sym="30"), r"theta would leave \(0, 1\)"),
     (dict(L="0"), "must be > 0"),
     (dict(theta_in="1.2"), r"\(0, 1\)"),
     (dict(kappa="1.5"), r"\[0, 1\]"),
@@ -106,3 +121,21 @@ def test_options_files_as_tokens(tmp_path):
     assert (P.N, P.Adh0, P.plot, P.perturb_amp, P.readings["psi_form"]) == (64, 2.0, True, -0.1, "exp")
     with pytest.raises(ParamError, match="cannot read options file"):
         params.from_options_file(str(tmp_path / "missing.opts"))
+
+
+def test_layers_partition_the_parameters_and_models_see_no_driver_options():
+    """Every parameter is in exactly one layer; a model is built with the physics, grid and
+    numerics layers only (it cannot depend on run length, output or sweeps)."""
+    from petsccell.models import MODELS
+    P = params.build({"N": 40, "t_final": 77.0, "Adh0": 2.0})
+    layers = {name: P.layer(name) for name in params.LAYERS}
+    names = [k for d in layers.values() for k in d]
+    assert sorted(names) == sorted(p.name for p in params.PARAMS) and len(names) == len(set(names))
+    assert layers["grid"]["N"] == 40 and layers["driver"]["t_final"] == 77.0
+    assert "Adh0" in layers["physics"] and "perturb_amp" in layers["physics"]
+    m = MODELS["simplified"](P)
+    assert m.P.Adh0 == 2.0 and m.P.h == pytest.approx(10.0 / 40)       # physics, grid, derived
+    for k in ("t_final", "output", "output_dt", "sweep", "cont_param", "restart"):
+        assert not hasattr(m.P, k), k
+    with pytest.raises(KeyError):
+        P.layer("output")
