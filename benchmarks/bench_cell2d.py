@@ -26,7 +26,6 @@ import time
 HERE = os.path.dirname(os.path.abspath(__file__))
 ROOT = os.path.dirname(HERE)
 PY = os.path.join(ROOT, ".venv", "bin", "python")
-MPIEXEC = ["mpiexec", "--allow-run-as-root", "--oversubscribe"]
 
 
 def worker(opts, nr, nphi, minutes):
@@ -49,11 +48,8 @@ def worker(opts, nr, nphi, minutes):
                           "ranks": PETSc.COMM_WORLD.getSize()}), flush=True)
 
 
-def clean_env():
-    return {k: v for k, v in os.environ.items() if not k.startswith(("OMPI_", "PMIX_", "PMI_"))}
-
-
 def run(opts, nr, nphi, minutes, ranks=1):
+    from petsccell.study import MPIEXEC, clean_env
     cmd = ([*MPIEXEC, "-n", str(ranks)] if ranks > 1 else []) + [
         PY, os.path.abspath(__file__), "--worker", opts, str(nr), str(nphi), str(minutes)]
     r = subprocess.run(cmd, capture_output=True, text=True, cwd=ROOT, env=clean_env())

@@ -2,8 +2,8 @@
 
 Runs
   ``Config``: an options file plus extra ``-cell_`` tokens and PETSc options -- the full
-  configuration of a run, with a ``key()`` (hash of every resolved parameter, the PETSc
-  options and the restart file's own key) and the equivalent CLI ``command()``.
+  configuration of a run, with a ``key()`` (the CLI's run id, ``files.run_config``, plus the
+  restart file's own key) and the equivalent CLI ``command()``.
   ``run(cfg_or_P)``: one ``run.Simulation`` in this process (in memory, or into an .h5),
   memoized by the key; ``run_file(cfg, path)``: into an .h5 that is reused while its key
   matches (the key is stored in the file); ``cli(args)``: the ``petsccell`` command itself;
@@ -52,8 +52,6 @@ from .provenance import ROOT, code_state, machine, write_rows  # noqa: F401  (re
 CELL = os.path.join(ROOT, ".venv", "bin", "petsccell")
 MPIEXEC = ["mpiexec", "--allow-run-as-root", "--oversubscribe"]
 NOTE = "2-core Linux shared with other engineers: absolute times are noisy, the ratios are what counts"
-# parameters that do not change what a run computes (not part of a configuration's key)
-_NOT_IN_KEY = ("output", "progress", "plot", "restart")
 
 
 # ======================================================================== PETSc ====
@@ -154,7 +152,7 @@ class Config:
         """The resolved parameter set (``params.from_options_file``; ParamError on bad input)."""
         if self.options_file:
             return _in_root(prm.from_options_file, self.options_file, list(self.tokens))
-        return prm.from_options(prm.TokenOptions(list(self.tokens)))
+        return prm.from_tokens(list(self.tokens))
 
     def petsc_options(self):
         return dict(file_petsc_options(self.options_file), **dict(self.petsc))
@@ -174,26 +172,45 @@ def config(options_file=None, *toks, petsc=None):
     return Config(options_file, tuple(str(t) for t in toks), tuple((petsc or {}).items()))
 
 
+class _Opts:
+    """A dict as an options database (for ``files.run_config``)."""
+
+    def __init__(self, d):
+        self.d = dict(d or {})
+
+    def getAll(self):
+        return dict(self.d)
+
+
+def run_identity(P, petsc=None):
+    """(run id, run configuration) of a run of P with the PETSc options ``petsc``, as the
+    CLI computes them (``files.run_config``/``config_hash``: every parameter and reading,
+    the result-relevant PETSc options, the petsccell version)."""
+    from . import files
+    cfg = files.run_config(P, "run", opts=_Opts(petsc))
+    return files.config_hash(cfg), cfg
+
+
 def params_key(P, petsc=None):
-    """Hash of a parameter set (every resolved value and reading), the PETSc options and
-    the restart file's own key: equal keys compute the same run (with the same code)."""
-    d = {k: v for k, v in P.as_attrs().items() if k not in _NOT_IN_KEY}
-    d["_petsc"] = dict(sorted((petsc or {}).items()))
+    """The configuration key of a run: its run id, and for a restart also the restart
+    file's own key (its content, not only its path): equal keys compute the same run."""
+    rid, _ = run_identity(P, petsc)
     if getattr(P, "restart", ""):
-        d["_restart"] = file_key(P.restart)
-    s = json.dumps(d, sort_keys=True, default=str)
-    return hashlib.sha1(s.encode()).hexdigest()[:16]
+        rid = hashlib.sha1(f"{rid}:{file_key(P.restart)}".encode()).hexdigest()[:20]
+    return rid
 
 
 def file_key(path):
-    """A run file's configuration key, or its size and modification time if it has none."""
+    """A run file's configuration key (attribute 'study_key', else the CLI's 'run_id'), or
+    its size and modification time if it has neither."""
+    from . import files
     try:
-        import h5py
-        with h5py.File(path, "r", swmr=True) as f:
-            k = f.attrs.get("study_key")
-            if k is not None:
-                return str(k)
-    except OSError:
+        with files.open_run(path) as f:
+            for a in ("study_key", "run_id"):
+                k = f.attrs.get(a)
+                if k is not None:
+                    return k.decode() if isinstance(k, bytes) else str(k)
+    except (OSError, files.OutputError):
         return f"missing:{path}"
     st = os.stat(path)
     return f"{st.st_size}:{st.st_mtime_ns}"
@@ -269,6 +286,7 @@ def run(spec, X=None, output=None, attrs=None, petsc=None, comm=None, log=None, 
     P, pe, opts_file = _as_params(spec)
     pe = dict(pe, **(petsc or {}))
     key = params_key(P, pe)
+    rid, rcfg = run_identity(P, pe)
     use_memo = memo and X is None and output is None
     if use_memo and key in _MEMO:
         return _MEMO[key]
@@ -278,7 +296,9 @@ def run(spec, X=None, output=None, attrs=None, petsc=None, comm=None, log=None, 
         t0 = time.perf_counter()
         try:
             sim = Simulation(P, comm=comm or PETSc.COMM_SELF, output=output,
-                             attrs=dict(attrs or {}, study_key=key), log=log or (lambda *a, **k: None))
+                             attrs=dict(attrs or {}, study_key=key, run_id=rid,
+                                        run_config=json.dumps(rcfg, sort_keys=True, default=str)),
+                             log=log or (lambda *a, **k: None))
             res.dae = sim.model
             c0 = time.process_time()
             try:
@@ -324,8 +344,8 @@ def run_file(spec, path, refresh=False, check=True, petsc=None, log=None, argv=N
 
 
 def read_run_finished(path):
-    import h5py
-    with h5py.File(path, "r", swmr=True) as f:
+    from . import files
+    with files.open_run(path) as f:
         return bool(f["run/finished"][()]) and len(f["t"]) > 0
 
 
@@ -404,8 +424,8 @@ def pmap(fn, items, jobs=2, threads=False, progress=None):
 # ===================================================================== run files ====
 def read_stats(path):
     """{name: value} of a run file's /run/stats (names from the JSON attribute)."""
-    import h5py
-    with h5py.File(path, "r", swmr=True) as f:
+    from . import files
+    with files.open_run(path) as f:
         st = f["run/stats"]
         names = json.loads(st.attrs["names"])
         return dict(zip(names, (float(v) for v in st[:])))
@@ -440,16 +460,17 @@ class RunData:
 
     def field(self, name, index):
         """Field ``name`` at another record ``index`` (read from the file)."""
-        import h5py
-        with h5py.File(self.path, "r", swmr=True) as f:
+        from . import files
+        with files.open_run(self.path) as f:
             return np.asarray(f["fields/" + name][index], dtype=float)
 
 
 def read_run(path, index=-1):
     """Read a run file (see RunData); record ``index`` for the per-record profiles."""
     import h5py
+    from . import files
     series, at, coords = {}, {}, {}
-    with h5py.File(path, "r", swmr=True) as f:
+    with files.open_run(path) as f:
         t = np.asarray(f["t"][:], dtype=float)
         n = len(t)
 

@@ -25,6 +25,8 @@ STEPS = [("runs/simplified_study.py", [], "runs/simplified_study.md"),
          ("runs/full_branches.py", ["mu", "adh", "arp", "fig11"], "runs/full_branches/report_main.md"),
          ("runs/full_branches.py", ["readings"], "runs/full_branches/readings.md"),
          ("runs/full_threshold.py", [], "runs/full_threshold.md"),
+         # writes runs/quoted_states.md itself; its stdout is the same table
+         ("runs/quoted_states.py", [], "runs/quoted_states/stdout.log"),
          # writes runs/calibration/report.md itself; its stdout is the same report
          ("runs/calibrate.py", [], "runs/calibration/stdout.log")]
 
