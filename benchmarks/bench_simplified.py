@@ -38,7 +38,7 @@ def cli_args(N, extra=()):
     for k, v in BASE.items():
         if k != "progress":
             a += [f"-cell_{k}", f"{v:g}"]
-    return a + ["-cell_progress", "0", "-cell_output", f"/tmp/bench_N{N}.h5", *extra]
+    return a + ["-cell_progress", "0", "-cell_output", f"/tmp/bench_N{N}.h5", "-cell_overwrite", *extra]
 
 
 def run_cli(args, n=1):
@@ -144,7 +144,7 @@ def main():
           "fails, see section 4.\n")
     lv_rows = []
     for n in (1, 2):
-        args = ["-options_file", "options/simplified.opts", "-cell_output", "/tmp/x.h5", "-cell_progress", "0",
+        args = ["-options_file", "options/simplified.opts", "-cell_output", "/tmp/x.h5", "-cell_overwrite", "-cell_progress", "0",
                 "-log_view"]
         r, cmd = run_cli(args, n=n)
         ev, total = log_view_lines(r["stdout"])
@@ -200,7 +200,7 @@ def main():
           "by the next _globals broadcast of a residual evaluation and v_b is read from the wrong message.\n")
     rows = []
     for prog in ("2", "0"):
-        args = ["-options_file", "options/simplified.opts", "-cell_output", "/tmp/x.h5", "-cell_progress", prog]
+        args = ["-options_file", "options/simplified.opts", "-cell_output", "/tmp/x.h5", "-cell_overwrite", "-cell_progress", prog]
         p = study.cli(args, ranks=2, timeout=600)
         msg = [l for l in (p.stdout + p.stderr).splitlines() if l.startswith(("petsccell: error", "done:"))]
         rows.append([f"`{p.command}`", p.rc, msg[0] if msg else "?", f"{p.wall:.1f}"])

@@ -539,7 +539,8 @@ def continuation(spec, stem=None, argv=None, comm=None):
     """``petsccell continue`` in this process: the steady state of the last record of
     -cell_restart (without it, of a transient to the steady criterion), then pseudo-arclength
     continuation in -cell_cont_param to -cell_cont_to with the -cell_cont_* settings
-    (a stalled branch keeps its points).  ``stem``: also write <stem>.csv/.h5/.png as the
+    (a stalled branch, or one whose next step leaves the parameter's range, keeps its
+    points).  ``stem``: also write <stem>.csv/.h5/.png as the
     CLI does.  Returns (points, folds, the reason the branch stopped early or None)."""
     P = spec.params() if isinstance(spec, Config) else spec
     if P.restart:
@@ -548,8 +549,12 @@ def continuation(spec, stem=None, argv=None, comm=None):
         extra = {k: v for k, v in (("steady_tol", 1e-8), ("t_final", 20000.0)) if k not in P.explicit}
         S, start = steady(run(prm.with_values(P, **extra), comm=comm), param=P.cont_param, log=P.cont_log,
                           retries=0, classify=False)
-    pts = S.arclength(start.X, P.cont_to, ds=P.cont_ds, ds_max=P.cont_ds_max, max_points=P.cont_points,
-                      stability=P.cont_stability, on_stall="stop")
+    done = []
+    try:
+        pts = S.arclength(start.X, P.cont_to, ds=P.cont_ds, ds_max=P.cont_ds_max, max_points=P.cont_points,
+                          stability=P.cont_stability, on_stall="stop", monitor=done.append)
+    except prm.ParamError as e:    # a step beyond a parameter bound ends the branch there (as the CLI does)
+        pts, S.stopped = list(done), f"the next step leaves the range of -cell_{P.cont_param} ({e})"
     if stem:
         from .branches import write_branch
         cmd = spec.command() if isinstance(spec, Config) else "petsccell continue"

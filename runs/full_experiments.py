@@ -25,7 +25,8 @@ def h5(name):
 
 
 def run(name):
-    r = study.cli(["-options_file", f"options/{name}.opts", "-cell_output", h5(name), "-cell_progress", "0"],
+    r = study.cli(["-options_file", f"options/{name}.opts", "-cell_output", h5(name), "-cell_progress", "0",
+                   "-cell_overwrite"],
                   log=os.path.join(OUT, name + ".log"))
     return name, r
 

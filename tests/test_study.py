@@ -290,3 +290,20 @@ def test_sweep_rows_equal_direct_solves(cfg):
         S, p = study.steady(study.run(cfg.plus("-cell_N", "20", "-cell_t_final", "200", "-cell_Adh0", r["value"])))
         assert r["head_direct"] == pytest.approx(p.value, abs=1e-12) and r["stable"] is p.stable
         assert 0 < r["t_end"] <= 200.0 and r["steps"] > 0
+
+
+def test_continuation_equals_the_cli(cfg, tmp_path):
+    """study.continuation gives the branch `petsccell continue` writes, point for point."""
+    import csv
+    start, _ = study.run_file(cfg.plus("-cell_N", "20"), str(tmp_path / "start.h5"))
+    c = cfg.plus("-cell_N", "20", "-cell_restart", start, "-cell_cont_param", "Arp0", "-cell_cont_to", "6",
+                 "-cell_cont_ds", "0.2", "-cell_cont_ds_max", "0.5", "-cell_cont_points", "12")
+    pts, folds, stopped = study.continuation(c, str(tmp_path / "mine"))
+    r = study.cli(["continue", *c.command().split()[1:], "-cell_cont_out", str(tmp_path / "cli"), "-cell_progress", "0"])
+    assert r.rc == 0, r.stderr
+    rows = list(csv.DictReader(open(tmp_path / "cli.csv")))
+    assert len(rows) == len(pts) >= 3 and folds == []
+    assert np.allclose([float(x["Arp0"]) for x in rows], [q.lam for q in pts], rtol=1e-12)
+    assert np.allclose([float(x["v_b"]) for x in rows], [q.value for q in pts], rtol=0, atol=1e-14)
+    assert [x["stable"] for x in rows] == [str(int(q.stable)) for q in pts]
+    assert list(csv.DictReader(open(tmp_path / "mine.csv")))[0]["Arp0"] == rows[0]["Arp0"]
