@@ -16,8 +16,14 @@ from .layout import ArrayState
 from .model import Model
 from .polar import OUTER, PolarGrid, Stencil
 
-FRAME = (Global("V_x", "um/min", "frame velocity, x", split="frame"),
-         Global("V_y", "um/min", "frame velocity, y", split="frame"))
+FRAME = (Global("V_x", "um/min", "frame velocity, x", split="frame", vector="V"),
+         Global("V_y", "um/min", "frame velocity, y", split="frame", vector="V"))
+# the centroid path X_c(t) = int V dt (lab frame): two differential globals, rows X_c' - V = 0
+PATH = (Global("X_c_x", "um", "frame origin (centroid) in the lab frame, x: dX/dt = V_x", split="frame",
+               kind="differential", vector="X_c"),
+        Global("X_c_y", "um", "frame origin (centroid) in the lab frame, y: dX/dt = V_y", split="frame",
+               kind="differential", vector="X_c"))
+STRESS_FACTOR = {"one": 1.0, "x400": 400.0}
 EDGE_S = Field("S", "um^2", "edge unknown S = R^2/2 (area per radian), copied on every row",
                kind="differential", split="edge")
 
@@ -152,8 +158,10 @@ class Cell2D(Model):
               Field("v_y", "um/min", "network velocity, y (lab frame)", kind="algebraic", split="flow"),
               Field("p", "Pa", "effective pressure", kind="algebraic", split="flow"),
               Field("pb", "Pa", "edge pressure (outer row; inert elsewhere)", kind="algebraic", split="flow"),
+              Field("psi", "Pa", "contractile stress (bound myosin; smoothed over l_m: -cell_myosin2d)",
+                    kind="algebraic", split="myosin"),
               EDGE_S)
-    GLOBALS = FRAME
+    GLOBALS = FRAME + PATH
     OBSERVABLES = (Observable("V_x", "um/min", "frame velocity x"),
                    Observable("V_y", "um/min", "frame velocity y"),
                    Observable("speed", "um/min", "|V|, the speed of the centroid"),
@@ -168,6 +176,7 @@ class Cell2D(Model):
     headline = "speed"
 
     def __init__(self, P):
+        P = self.physical(P)
         super().__init__(P)
         import copy
         self.pg = PolarGrid(P.Nr, P.Nphi)
@@ -179,7 +188,7 @@ class Cell2D(Model):
         self.kGamma = P.kappa_Gamma if rd["kappa_Gamma"] == "table" else 0.0
         e = self.eq
         th = e["theta"]
-        psi = laws.contraction_simplified(th, P)[0]
+        psi = float(laws.contraction_simplified(th, P)[0])
         sig = laws.swelling(th, P)[0]
         self.p_scale = max(P.tau_Gamma, psi + sig, 1e-6)
         c = max(P.c_f0, 1e-12)
@@ -189,7 +198,41 @@ class Cell2D(Model):
         self.row_stokes = P.mu * th * V_SCALE
         self.row_cont = V_SCALE * P.R_cell / P.Nr
         self.row_frame = P.R_cell * self.sc["S"]
+        self.sc["psi"] = max(psi, 1e-12)
+        self.sc["X_c_x"] = self.sc["X_c_y"] = P.R_cell
+        self.l_m2 = P.l_m**2 if rd["myosin2d"] == "smoothed" else 0.0
         self._noise = {}
+
+    @staticmethod
+    def physical(P):
+        """The parameter set the physics uses: reading -cell_stress_scale2d applied (mu,
+        sigma0, psi0 and psi~ times 400 for x400; a copy, the given P is left as read).  The
+        factor is recorded as P.stress_factor_2d; a set already scaled is returned as is."""
+        if getattr(P, "_scaled2d", False):
+            return P
+        import copy
+        Q = copy.copy(P)
+        f = STRESS_FACTOR[P.readings["stress_scale2d"]]
+        Q.mu, Q.sigma0, Q.psi0, Q.psi0_tilde = P.mu * f, P.sigma0 * f, P.psi0 * f, P.psi0_tilde * f
+        Q.stress_factor_2d, Q._scaled2d = f, True
+        return Q
+
+    def bulk_rate(self, k):
+        """Growth rate [1/min] of a plane wave exp(i k.x) (k in 1/um) of the homogeneous
+        state in the continuum (longitudinal flow; the integrins held):
+            lambda(k) = R' + theta k^2 (psi'/(1 + l_m^2 k^2) - sigma')
+                             / (c_E mu theta k^2 + Phi0 kappa c_sa theta + varphi theta/(1 - theta)),
+        c_E = 1 (-cell_rate_sym half) or 2 (full).  For l_m = 0 it rises monotonically to
+        (psi' - sigma')/(c_E mu) + R' as k -> infinity (no short-wave cutoff)."""
+        P, e = self.P, self.eq
+        th = e["theta"]
+        dR = laws.assembly(th, P)[1]
+        dpsi = laws.contraction_simplified(th, P)[1]
+        dsig = laws.swelling(th, P)[1]
+        cE = 1.0 if self.sym == "half" else 2.0
+        k2 = np.asarray(k, dtype=float) ** 2
+        drag = P.Phi0 * P.kappa * e["c_sa"] * th + P.varphi * th / (1.0 - th)
+        return dR + th * k2 * (dpsi / (1.0 + self.l_m2 * k2) - dsig) / (cE * P.mu * th * k2 + drag)
 
     @staticmethod
     def homogeneous_equilibrium(P):
@@ -236,8 +279,21 @@ class Cell2D(Model):
         P = self.P
         return (1.0 - th) / (P.varphi * ad.maximum(th, P.theta_floor))
 
-    def stress(self, th):
-        return ad.lift(laws.stress_simplified(ad.value(th), self.P), th)
+    def contractility(self, th):
+        """psi*(theta) of eq. (ContractionTheta) (m_b = m_b*(theta), m_f = m_f0)."""
+        return ad.lift(laws.contraction_simplified(ad.value(th), self.P), th)
+
+    def swelling(self, th):
+        return ad.lift(laws.swelling(ad.value(th), self.P), th)
+
+    def smoothing(self, st, psi, src):
+        """psi - l_m^2 (finite-volume Laplacian of psi, zero flux through the edge) - src
+        over the owned cells: the row of (1 - l_m^2 Laplace) psi = src (-cell_myosin2d
+        smoothed); psi - src for the printed pointwise law (l_m = 0).  Summed with the cell
+        areas it gives int psi - int src exactly (the fluxes cancel)."""
+        if self.l_m2 == 0.0:
+            return st.U.C("psi") - src
+        return st.U.C("psi") - (self.l_m2 / st.area()) * st.diffusion(psi, edge=0.0) - src
 
     def edge_pressure(self, st):
         """P_Gamma on the edge face of the owned columns (and the traction -P_Gamma N)."""
@@ -294,7 +350,8 @@ class Cell2D(Model):
         kfun = st.derived(lambda di, dj: self.darcy(th(di, dj)), "k")
         kb = lambda dj: kfun(0, dj)
         eta = st.derived(lambda di, dj: P.mu * th(di, dj), "eta")
-        q = st.derived(lambda di, dj: self.stress(th(di, dj)) - p(di, dj), "q")
+        psi = st.field("psi")
+        q = st.derived(lambda di, dj: psi(di, dj) - self.swelling(th(di, dj)) - p(di, dj), "q")
         kap = P.kappa
         rows = {}
 
@@ -359,6 +416,10 @@ class Cell2D(Model):
         cont = st.divergence(vx, vy) - st.diffusion(p, k=kfun, cb=pbf, kb=kb, edge=qn)
         rows["p"] = cont / self.row_cont
 
+        # --- contractile stress: (1 - l_m^2 Laplace) psi = psi*(theta), zero flux at the edge
+        # (l_m = 0 for -cell_myosin2d fixed: psi = psi*(theta) pointwise)
+        rows["psi"] = self.smoothing(st, psi, self.contractility(thv)) / sc["psi"]
+
         # --- edge: NormalFlow, the complementarity, copies of S
         vnb, Vnb, _ = parts(OUTER)
         G = (vnb - qn - Vnb) / pg.dphi                                   # S_j'
@@ -367,6 +428,11 @@ class Cell2D(Model):
         E = self.edge_laws(st, U, qn)
         rows["pb"] = where(st.edge, E["comp"], C("pb") / self.p_scale)
         grows = frame_rows(st, G, P.frame_relax, self.row_frame)
+        # the centroid path: X_c' = V, one row each (its contribution at the point (0, 0))
+        I, J = U.index
+        at0 = (I == 0) & (J == 0)
+        for k in ("x", "y"):
+            grows["X_c_" + k] = where(at0, (Ud.G("X_c_" + k) - U.G("V_" + k)) / V_SCALE, 0.0)
         return rows, grows
 
     # ------------------------------------------------------------ state ----
@@ -385,8 +451,9 @@ class Cell2D(Model):
         p0 = float(laws.stress_simplified(e["theta"], P)[0]) + P.tau_Gamma
         f["p"] = np.full(pg.shape, p0)
         f["pb"] = np.where(np.arange(pg.Nr)[:, None] == pg.Nr - 1, p0, 0.0) * np.ones(pg.shape)
+        f["psi"] = laws.contraction_simplified(f["theta"], P)[0]
         f["S"] = np.full(pg.shape, 0.5 * P.R_cell**2)
-        return f, {"V_x": 0.0, "V_y": 0.0}
+        return f, {"V_x": 0.0, "V_y": 0.0, "X_c_x": 0.0, "X_c_y": 0.0}
 
     def admissible(self, U):
         th, S = U.C("theta"), U.C("S")
@@ -412,6 +479,52 @@ class Cell2D(Model):
                 "integrin_total": float(np.sum(Aw * (f["c_f"] + f["c_a"] + f["c_s"] + f["c_sa"]))),
                 "force_balance": fb, "force_balance_rel": fb / Fabs if Fabs > 0 else 0.0,
                 "min_cos_alpha": float(pg.cos_alpha(S).min())}
+
+    def diagnostic_layout(self):
+        """Per-record output for the 2-D run-file contract (petsccell.plots2d): /area, /edge
+        (edge points in the frame), /grid/x, /grid/y (cell corners in the lab frame, ring 0 =
+        the frame origin X_c, column Nphi = column 0), /centroid (lab frame), the adhesion
+        and F-actin centres (int c x dA/int c dA, lab frame) and scalar diagnostics."""
+        Nr, Nphi = self.pg.shape
+        return {"area": ((), "um^2"), "centroid": ((2,), "um"), "edge": ((Nphi, 2), "um"),
+                "grid/x": ((Nr + 1, Nphi + 1), "um"), "grid/y": ((Nr + 1, Nphi + 1), "um"),
+                "adhesion_centre": ((2,), "um"), "actin_centre": ((2,), "um"),
+                "diagnostics/force_balance_rel": ((), "1"), "diagnostics/min_cos_alpha": ((), "1"),
+                "diagnostics/detached_fraction": ((), "1"), "diagnostics/V_in_max": ((), "um/min"),
+                "diagnostics/adhesion_offset": ((), "um"), "diagnostics/actin_offset": ((), "um")}
+
+    def diagnostics(self, f, g):
+        """The datasets of ``diagnostic_layout`` from natural-order arrays (rank 0).
+        adhesion_offset / actin_offset: the adhesion (c_sa) / F-actin centre relative to the
+        centroid, projected on the direction of motion V/|V| (negative: shifted rearwards;
+        0 while |V| = 0)."""
+        pg = self.pg
+        S = f["S"][-1]
+        Xc = np.array([g.get("X_c_x", 0.0), g.get("X_c_y", 0.0)])
+        Aw = pg.cell_areas(S)
+        area = float(Aw.sum())
+        mx, my = pg.moment(S)
+        cen = Xc + np.array([mx, my]) / area
+        cx, cy = pg.corners(S)
+        xs, ys = pg.centres(S)
+
+        def centre(c):
+            w = Aw * c
+            return Xc + np.array([np.sum(w * xs), np.sum(w * ys)]) / np.sum(w)
+        ad_c, ac_c = centre(f["c_sa"]), centre(f["theta"])
+        V = np.array([g["V_x"], g["V_y"]])
+        sp = float(np.hypot(*V))
+        e = V / sp if sp > 0 else np.zeros(2)
+        o = self.observables(f, g)
+        E = self.edge_diagnostics(f, g)
+        return {"area": area, "centroid": cen, "edge": pg.edge_points(S), "grid/x": Xc[0] + cx,
+                "grid/y": Xc[1] + cy, "adhesion_centre": ad_c, "actin_centre": ac_c,
+                "diagnostics/force_balance_rel": o["force_balance_rel"],
+                "diagnostics/min_cos_alpha": o["min_cos_alpha"],
+                "diagnostics/detached_fraction": float(np.mean(E["V_in"] > 1e-3 * V_SCALE)),
+                "diagnostics/V_in_max": float(E["V_in"].max()),
+                "diagnostics/adhesion_offset": float((ad_c - cen) @ e),
+                "diagnostics/actin_offset": float((ac_c - cen) @ e)}
 
     def coordinates(self):
         return {"grid/rho": (self.pg.rho, "1", "cell-centred rho_i = (i + 1/2)/Nr of the polar map"),
@@ -486,7 +599,7 @@ class ArrayDAE:
         m = np.zeros(self.n, dtype=bool)
         a = np.broadcast_to(self.kind == "algebraic", self.shape + (self.nf,))
         m[:self.nda] = a.ravel()
-        m[self.nda:] = True
+        m[self.nda:] = [getattr(g, "kind", "algebraic") == "algebraic" for g in self.model.GLOBALS]
         return m
 
     def states(self, x, xdot, dual=False, shift=1.0):
@@ -674,6 +787,55 @@ class ArrayDAE:
                 labels.append((i, name))
         return np.array(cols).T, labels
 
+    def mode_rows(self, n, vector=(), idx=None):
+        """The mode basis of ``mode_basis`` (plus the frame column for n = +-1) as at most
+        two (column, value) pairs per unknown: (ca, va, cb, vb) arrays over the unknowns
+        ``idx`` (default all; column -1 = none), and the labels.  Every row of the basis
+        has at most two nonzeros, so mode blocks need no dense basis."""
+        N0, N1 = self.shape
+        nf = self.nf
+        idx = np.arange(self.n) if idx is None else np.asarray(idx)
+        phi = (np.arange(N1) + 0.5) * 2.0 * np.pi / N1
+        e = np.exp(1j * n * phi) / np.sqrt(N1)
+        ncol = N0 * nf
+        labels = [(i, name) for i in range(N0) for name in self.fnames]
+        ca = np.full(idx.shape, -1)
+        cb = np.full(idx.shape, -1)
+        va = np.zeros(idx.shape, dtype=complex)
+        vb = np.zeros(idx.shape, dtype=complex)
+        grid = idx < self.nda
+        p, k = np.divmod(idx[grid], nf)
+        i, j = np.divmod(p, N1)
+        a_col = i * nf + k
+        ca[grid], va[grid] = a_col, e[j]
+        for a, b in vector:
+            ka, kb = self.fnames.index(a), self.fnames.index(b)
+            c, s_ = np.cos(phi[j]), np.sin(phi[j])
+            # (v_r, v_phi) = (1, 0) -> (cos, sin); (0, 1) -> (-sin, cos)
+            for kk, (u_r, u_p) in ((ka, (c, -s_)), (kb, (s_, c))):
+                sel = k == kk
+                g = np.flatnonzero(grid)[sel]
+                ca[g], va[g] = (i * nf + ka)[sel], (u_r * e[j])[sel]
+                cb[g], vb[g] = (i * nf + kb)[sel], (u_p * e[j])[sel]
+        if self.ng and abs(n) == 1:
+            labels = labels + [("global", "V")]
+            for off, val in ((0, 1.0 / np.sqrt(2.0)), (1, 1j * np.sign(n) / np.sqrt(2.0))):
+                sel = idx == self.nda + off
+                ca[sel], va[sel] = ncol, val
+        return (ca, va, cb, vb), labels
+
+    def mode_basis(self, n, vector=()):
+        """Columns of the angular Fourier mode n (complex, orthonormal, dense): one per (row
+        i, field); a pair of Cartesian fields (vx, vy) in ``vector`` is represented by its
+        polar components (v_r, v_phi) e^{i n phi}; for n = +-1 the frame velocity column
+        (V_x, V_y) = (1, +-i)/sqrt 2 is appended.  (Small grids: see ``mode_rows``.)"""
+        (ca, va, cb, vb), labels = self.mode_rows(n, vector)
+        Pm = np.zeros((self.n, len(labels)), dtype=complex)
+        for c, v in ((ca, va), (cb, vb)):
+            ok = c >= 0
+            Pm[np.flatnonzero(ok), c[ok]] += v[ok]
+        return Pm, labels
+
     def mode_matrices(self, t, x, n, vector=()):
         """(A, B, labels) of the linearization restricted to angular mode n at a
         rotation-invariant state x: A = P^H J_U P, B = P^H J_Udot P with P the mode basis
@@ -681,13 +843,8 @@ class ArrayDAE:
         for n = +-1 the frame velocity is appended as the column (V_x, V_y) = (1, +-i)/sqrt 2.
         Growth rates lambda solve lambda B y = -A y (``mode_rates``)."""
         z = np.zeros(self.n)
-        Pm, labels = self.mode_basis(n, vector)
-        if self.ng and abs(n) == 1:
-            gcol = np.zeros(self.n, dtype=complex)
-            gcol[self.nda] = 1.0 / np.sqrt(2.0)
-            gcol[self.nda + 1] = 1j * np.sign(n) / np.sqrt(2.0)
-            Pm = np.concatenate([Pm, gcol[:, None]], axis=1)
-            labels = labels + [("global", "V")]
+        _, labels = self.mode_rows(n, vector, idx=np.zeros(0, dtype=int))
+        m = len(labels)
         N1 = self.shape[1]
         out = []
         key = (t, x.tobytes())
@@ -698,15 +855,21 @@ class ArrayDAE:
             jrow = (r // self.nf) % N1
             grid0 = (r < self.nda) & (jrow == 0)
             glob = r >= self.nda
-            M = np.zeros((Pm.shape[1], Pm.shape[1]), dtype=complex)
+            M = np.zeros((m, m), dtype=complex)
             for sel, w in ((grid0, float(N1)), (glob, 1.0 if abs(n) == 1 else 0.0)):
                 if w == 0.0 or not np.any(sel):
                     continue
                 rr, cc, vv = r[sel], c[sel], v[sel]
                 urows, inv = np.unique(rr, return_inverse=True)
-                JP = np.zeros((len(urows), Pm.shape[1]), dtype=complex)
-                np.add.at(JP, inv, vv[:, None] * Pm[cc])
-                M += w * (Pm[urows].conj().T @ JP)
+                JP = np.zeros((len(urows), m), dtype=complex)
+                (ca, va, cb, vb), _ = self.mode_rows(n, vector, cc)
+                for col, val in ((ca, va), (cb, vb)):
+                    ok = col >= 0
+                    np.add.at(JP, (inv[ok], col[ok]), vv[ok] * val[ok])
+                (ua, uva, ub, uvb), _ = self.mode_rows(n, vector, urows)
+                for col, val in ((ua, uva), (ub, uvb)):
+                    ok = col >= 0
+                    np.add.at(M, col[ok], w * np.conj(val[ok])[:, None] * JP[ok])
             out.append(M)
         A, B = out[0], out[1] - out[0]
         return A, B, labels

@@ -274,6 +274,21 @@ READINGS += [
              "zero": "kappa_Gamma = 0: the tension acts on both phases alike (P_a = P_s = tau_Gamma)"},
             "table", "eqs. (ExtPressure_a/_s), tab:parameter", "share of the membrane tension on the cytosol",
             printed="table", models=("cell2d",)),
+    Reading("myosin2d",
+            {"fixed": "psi = psi(theta) pointwise: m_f = m_f0, m_b = m_b*(theta) (Sec. 4.1 item 4; no short-wave "
+                      "cutoff)",
+             "smoothed": "(1 - l_m^2 Laplace) psi = psi(theta), zero flux at the edge (bound myosin relaxing to "
+                         "m_b*(theta) over the length -cell_l_m: a short-wave cutoff of the contractility)"},
+            "smoothed", "Sec. 4.1 item 4 and its closing remark (the fixed free myosin is what the 2-D "
+            "simplification gets wrong)", "contractile stress of the 2-D cell", printed="fixed",
+            models=("cell2d",)),
+    Reading("stress_scale2d",
+            {"one": "mu, sigma0 and the contractility as in the table (friction length sqrt(mu/(Phi0 c_sa)) "
+                    "= 0.075 um)",
+             "x400": "mu, sigma0, psi0 (so psi~) in units of 400 Pa, varphi and Phi0 as in the table (the 1-D "
+                     "full model's x400_internal): friction length 1.5 um"},
+            "x400", "note item 9 (the pi0 text/table ratio)", "scale of the internal stresses of the 2-D cell",
+            printed="one", models=("cell2d",)),
 ]
 READING_BY_NAME.update({r.name: r for r in READINGS})
 PARAMS += [
@@ -282,6 +297,7 @@ PARAMS += [
     Param("h_tip", 0.2, "um", "lamellar tip height: Laplace pressure tau_Gamma h_tip kappa (-cell_edge_tension laplace)"),
     Param("disrupt_T", 0.05, "Pa", "network disruption threshold at the 2-D edge (-cell_disruption)"),
     Param("K_B", 50.0, "uM", "half-saturation of tip-bound actin a^B = A a/(K_B + a) (2-D threshold)", bounds="pos"),
+    Param("l_m", 1.0, "um", "smoothing length of the contractile stress (-cell_myosin2d smoothed)"),
     Param("Nr", 32, "", "2-D grid: radial cells", kind="int", bounds="int>=4", group="numerics"),
     Param("Nphi", 64, "", "2-D grid: angular cells", kind="int", bounds="int>=8", group="numerics"),
     Param("theta_floor", 1e-3, "1", "floor of theta in the Darcy coefficient (1 - theta)/(varphi theta) (2-D)",

@@ -130,19 +130,20 @@ def random_cell_state(m, A, rng, vamp=0.05):
             f[k] = f[k] + 0.01 * rng.normal(size=f[k].shape)
         else:
             f[k] = f[k] * (1 + 0.3 * rng.uniform(-1, 1, f[k].shape))
-    return A.pack(f, {"V_x": 0.02, "V_y": -0.03})
+    return A.pack(f, {"V_x": 0.02, "V_y": -0.03, "X_c_x": 0.4, "X_c_y": -1.1})
 
 
 @pytest.mark.parametrize("values,readings,grid,vamp", [
     ({"noise_amp": 1e-2}, {}, (6, 10), 0.05),
-    ({}, {"edge_tension": "constant", "disruption": "none", "rate_sym": "full", "kappa_Gamma": "zero"},
-     (5, 8), 0.05),
-    ({}, {"disruption": "constant", "bell_force": "traction"}, (5, 8), 2e-4),
+    ({}, {"edge_tension": "constant", "disruption": "none", "rate_sym": "full", "kappa_Gamma": "zero",
+          "myosin2d": "fixed", "stress_scale2d": "one"}, (5, 8), 0.05),
+    ({"l_m": 2.5}, {"disruption": "constant", "bell_force": "traction"}, (5, 8), 2e-4),
 ])
 def test_cell2d_jacobian_exact(values, readings, grid, vamp):
     """Exact Jacobian (Duals) against central differences of the residual, every row type
-    (transport, Stokes, Laplace, edge complementarity, NormalFlow, copies) and the frame
-    rows and columns, for several readings."""
+    (transport, Stokes, Laplace, the smoothed contractility, edge complementarity,
+    NormalFlow, copies), the frame rows and columns and the centroid-path rows (X_c' = V),
+    for several readings."""
     m = cell(dict(values, Nr=grid[0], Nphi=grid[1]), readings)
     A = ArrayDAE(m)
     rng = np.random.default_rng(0)
@@ -175,7 +176,7 @@ def test_cell2d_balance_laws_exact():
     x = A.pack(f, g)
     fd = {k: rng.normal(size=v.shape) * m.sc[k] for k, v in f.items()}
     fd["S"] = np.broadcast_to(fd["S"][-1], fd["S"].shape).copy()
-    xd = A.pack(fd, {"V_x": 0.0, "V_y": 0.0})
+    xd = A.pack(fd, {"V_x": 0.0, "V_y": 0.0, "X_c_x": 0.0, "X_c_y": 0.0})
     t = 0.7
     rows, _ = A.rows(t, x, xd)
     U, Ud = A.states(x, xd)
@@ -205,6 +206,13 @@ def test_cell2d_balance_laws_exact():
             + up(w_s, f["c_s"][-1], 0.0) + up(w_s, f["c_sa"][-1], 0.0))
     rhs = sum(np.sum(Aw * fd[k] + Ad * f[k]) for k in names) + np.sum(edge)
     assert abs(lhs - rhs) < 1e-11 * sum(np.sum(np.abs(Aw * fd[k])) for k in names)
+    # the smoothed contractility: sum A (psi row) = int psi - int psi*(theta) (zero edge flux)
+    assert m.l_m2 > 0.0
+    psi_star = laws.contraction_simplified(f["theta"], m.P)[0]
+    lhs = np.sum(Aw * m.sc["psi"] * rows["psi"])
+    rhs = np.sum(Aw * (f["psi"] - psi_star))
+    assert abs(lhs - rhs) < 1e-11 * np.sum(Aw * np.abs(f["psi"]))
+    assert np.abs(rows["psi"] * m.sc["psi"] - (f["psi"] - psi_star)).max() > 1e-3 * np.abs(f["psi"]).max()
 
 
 def test_cell2d_area_centroid_totals_under_bdf():
@@ -242,13 +250,14 @@ def rotate(A, m, x, k, mirror=False):
         idx = (N - 1 - np.arange(N)) % N
         out = {n: a[:, idx] for n, a in f.items()}
         out["v_y"] = -out["v_y"]
-        return A.pack(out, {"V_x": g["V_x"], "V_y": -g["V_y"]})
+        return A.pack(out, {"V_x": g["V_x"], "V_y": -g["V_y"], "X_c_x": g["X_c_x"], "X_c_y": -g["X_c_y"]})
     a = 2 * np.pi * k / N
     c, s = np.cos(a), np.sin(a)
     out = {n: np.roll(v, k, axis=1) for n, v in f.items()}
     vx, vy = out["v_x"], out["v_y"]
     out["v_x"], out["v_y"] = c * vx - s * vy, s * vx + c * vy
-    return A.pack(out, {"V_x": c * g["V_x"] - s * g["V_y"], "V_y": s * g["V_x"] + c * g["V_y"]})
+    return A.pack(out, {"V_x": c * g["V_x"] - s * g["V_y"], "V_y": s * g["V_x"] + c * g["V_y"],
+                        "X_c_x": c * g["X_c_x"] - s * g["X_c_y"], "X_c_y": s * g["X_c_x"] + c * g["X_c_y"]})
 
 
 @pytest.mark.parametrize("mirror", [False, True])
@@ -274,7 +283,7 @@ def test_cell2d_radial_symmetry_preserved():
     x = A.consistent(0.0, A.pack(f, g))
     _, x, _ = A.bdf(0.0, x, 0.25, 4, order=2)
     f, g = A.unpack(x)
-    for k in ("theta", "c_f", "c_a", "c_s", "c_sa", "p", "pb", "S"):
+    for k in ("theta", "c_f", "c_a", "c_s", "c_sa", "p", "pb", "psi", "S"):
         a = f[k]
         assert np.abs(a - a[:, :1]).max() <= 1e-12 * max(np.abs(a).max(), 1e-300), k
     ph = m.pg.phi[None, :]
@@ -336,14 +345,19 @@ def test_cell2d_no_spurious_pressure_mode():
     assert abs(v[ip] @ cb) / np.linalg.norm(cb) > 0.9 * np.linalg.norm(v)
 
 
-def edge_rate_table(grids, ns, values=None, tensions=("constant", "laplace")):
+TABLE_SCALE = {"stress_scale2d": "one", "myosin2d": "fixed"}     # the predecessor's tables
+
+
+def edge_rate_table(grids, ns, values=None, tensions=("constant", "laplace"), readings=TABLE_SCALE):
     """{(tension, Nr): [quasi-static edge rate of mode n for n in ns]} at the attached
-    homogeneous circle (a steady state: disrupt_T = 0.5 Pa keeps every edge point attached)."""
+    homogeneous circle (a steady state: disrupt_T = 0.5 Pa at the table's stress scale, 1e5
+    Pa at x400, keeps every edge point attached)."""
     table = {}
+    Td = 0.5 if readings.get("stress_scale2d") == "one" else 1e5
     for tension in tensions:
         for Nr, Nphi in grids:
-            m = cell(dict({"Nr": Nr, "Nphi": Nphi, "disrupt_T": 0.5, "perturb_sym": 0.0}, **(values or {})),
-                     {"edge_tension": tension})
+            m = cell(dict({"Nr": Nr, "Nphi": Nphi, "disrupt_T": Td, "perturb_sym": 0.0}, **(values or {})),
+                     dict(readings, edge_tension=tension))
             A = ArrayDAE(m)
             f, g = m.initial_fields()
             x = A.consistent(0.0, A.pack(f, g))
@@ -355,11 +369,11 @@ def edge_rate_table(grids, ns, values=None, tensions=("constant", "laplace")):
 
 def test_cell2d_edge_mode_rates_tension_readings():
     """Edge-mode growth rates against wavenumber (quasi-static edge rate at the attached
-    homogeneous circle, a steady state) on 3 grids, for both tension readings, with a
-    friction layer the grids resolve (Phi0 = 2e-4): the printed constant tension leaves
-    every edge mode exactly neutral at every n and every resolution (every shape is a
-    steady state: nothing damps short edge waves); the Laplace pressure damps them, more
-    strongly with n, and the rates converge at fixed n."""
+    homogeneous circle, a steady state) on 3 grids, for both tension readings, at the table's
+    stress scale with a friction layer the grids resolve (Phi0 = 2e-4): the printed constant
+    tension leaves every edge mode exactly neutral at every n and every resolution (every
+    shape is a steady state: nothing damps short edge waves); the Laplace pressure damps
+    them, more strongly with n, and the rates converge at fixed n."""
     table = edge_rate_table(((6, 24), (12, 48), (24, 96)), (2, 3, 4, 8), {"Phi0": 2e-4})
     for Nr in (6, 12, 24):
         assert np.all(np.abs(table["constant", Nr]) < 1e-14)
@@ -368,6 +382,122 @@ def test_cell2d_edge_mode_rates_tension_readings():
     d1 = np.abs(np.subtract(table["laplace", 12], table["laplace", 6]))
     d2 = np.abs(np.subtract(table["laplace", 24], table["laplace", 12]))
     assert np.all(d2[:3] < 0.5 * d1[:3])
+
+
+WELL_POSED = {"m_f0": 40.0, "tau_Gamma": 25.0}      # the experiment's contractility and tension
+
+
+def leading_rates(grid, ns, values=None, readings=None):
+    """Rightmost eigenvalue [1/min] of angular mode n (the neutral area mode of n = 0
+    skipped) at the attached homogeneous circle (disrupt_T = 1e5 Pa: a steady state)."""
+    Nr, Nphi = grid
+    m = cell(dict({"Nr": Nr, "Nphi": Nphi, "disrupt_T": 1e5, "perturb_sym": 0.0}, **(values or {})), readings)
+    A = ArrayDAE(m)
+    f, g = m.initial_fields()
+    x = A.consistent(0.0, A.pack(f, g))
+    assert np.abs(A.residual(0.0, x, np.zeros(A.n))).max() < 1e-10
+    out = []
+    for n in ns:
+        lam = mode_rates(*A.mode_matrices(0.0, x, n, vector=[("v_x", "v_y")])[:2])[0]
+        out.append(lam[np.abs(lam) > 1e-9][0].real)
+    return np.array(out), m
+
+
+def test_cell2d_contractility_cutoff_well_posed():
+    """The reading -cell_myosin2d: with the printed pointwise contractility (fixed) the
+    rightmost growth rates of the angular modes keep rising under refinement (no short-wave
+    cutoff: n = 8 by more than 0.3/min per halving of the grid), with the smoothed
+    contractility (l_m = 1 um) they converge (the change per halving shrinks by at least 2
+    at every n), on 6x24, 12x48, 24x96 at the x400 stress scale.  The continuum rate
+    ``bulk_rate`` has a maximum at a finite k and is negative beyond its band."""
+    ns = (0, 1, 2, 4, 8)
+    grids = ((6, 24), (12, 48), (24, 96))
+    fixed = [leading_rates(g, ns, WELL_POSED, {"myosin2d": "fixed"})[0] for g in grids]
+    smooth = [leading_rates(g, ns, WELL_POSED)[0] for g in grids]
+    assert np.all(np.diff([r[4] for r in fixed]) > 0.3)
+    d1, d2 = np.abs(smooth[1] - smooth[0]), np.abs(smooth[2] - smooth[1])
+    assert np.all(d2 < 0.5 * d1 + 1e-4), (d1, d2)
+    m = leading_rates((6, 24), (0,), WELL_POSED)[1]
+    k = np.linspace(0.01, 20.0, 4000)
+    lam = m.bulk_rate(k)
+    assert 0.1 < k[np.argmax(lam)] < 2.0 and lam.max() > 0 and lam[-1] < 0
+    mf = cell(dict(WELL_POSED, Nr=6, Nphi=24), {"myosin2d": "fixed"})
+    assert np.all(np.diff(mf.bulk_rate(k)) > 0)
+
+
+def test_cell2d_smoothing_operator_second_order():
+    """(1 - l^2 Laplace) psi = f with zero flux through the edge (the smoothed
+    contractility row) on a circle of radius 6 um, exact solution psi = cos(pi r/R) + g(r)
+    cos 2 phi, g = (r/R)^2 (3 - 2 r/R) (psi_r = 0 at r = R): max error second order on 3
+    grids."""
+    R, l = 6.0, 1.0
+    errs = []
+    for Nr, Nphi in ((8, 32), (16, 64), (32, 128)):
+        m = cell({"Nr": Nr, "Nphi": Nphi, "l_m": l, "R_cell": R})
+        pg = m.pg
+        x, y = pg.centres(np.full(Nphi, 0.5 * R * R))
+        r, ph = np.hypot(x, y), np.arctan2(y, x)
+        q = r / R
+        g = q * q * (3.0 - 2.0 * q)
+        g1 = (6.0 * q - 6.0 * q * q) / R
+        g2 = (6.0 - 12.0 * q) / R**2
+        exact = np.cos(np.pi * q) + g * np.cos(2 * ph)
+        lap = (-(np.pi / R) ** 2 * np.cos(np.pi * q) - (np.pi / R) * np.sin(np.pi * q) / r
+               + (g2 + g1 / r - 4.0 * g / r**2) * np.cos(2 * ph))
+        rhs = exact - l * l * lap
+        from petsccell.layout import ArrayState
+        names = [fl.name for fl in m.FIELDS]
+        f, _ = m.initial_fields()
+
+        def rows(psi, dual=False):
+            f["psi"] = psi
+            U = ArrayState(m.grid(), names, f, dual=dual)
+            return m.smoothing(Stencil(pg, U), lambda di, dj: U.C("psi", (di, dj)), rhs)
+        J = np.zeros((pg.Nr * pg.Nphi,) * 2)
+        d = rows(np.zeros(pg.shape), dual=True)
+        I, Jj = np.meshgrid(np.arange(pg.Nr), np.arange(pg.Nphi), indexing="ij")
+        for kk, (name, o) in enumerate(d.k):
+            if name != "psi":
+                continue
+            ii, jj = I + o[0], (Jj + o[1]) % pg.Nphi
+            ok = (ii >= 0) & (ii < pg.Nr) & (d.g[kk] != 0)
+            np.add.at(J, ((I * pg.Nphi + Jj)[ok], (ii * pg.Nphi + jj)[ok]), d.g[kk][ok])
+        b = -rows(np.zeros(pg.shape))
+        psi = np.linalg.solve(J, b.ravel()).reshape(pg.shape)
+        errs.append(np.abs(psi - exact).max())
+    o = order(errs)
+    assert min(o) > 1.8 and errs[-1] < 5e-3, (errs, o)
+
+
+def test_cell2d_centroid_path_under_bdf():
+    """The differential globals X_c (the frame origin in the lab frame): held by the
+    consistent initialization, then integrated by the same BDF2 formula as every unknown,
+    (3 X_n - 4 X_n-1 + X_n-2)/(2 dt) = V_n to round-off; /centroid and /grid/x of the
+    diagnostics are X_c plus the frame-relative centroid and corners."""
+    m = cell({"Nr": 8, "Nphi": 16, "noise_amp": 5e-2})
+    A = ArrayDAE(m)
+    f, g = m.initial_fields()
+    f["S"] = f["S"] * (1 + 0.1 * np.cos(2 * m.pg.phi) + 0.05 * np.sin(m.pg.phi))[None, :]
+    g = dict(g, X_c_x=1.5, X_c_y=-0.5)
+    x = A.consistent(0.0, A.pack(f, g))
+    f0, g0 = A.unpack(x)
+    assert (g0["X_c_x"], g0["X_c_y"]) == (1.5, -0.5) and abs(g0["V_x"]) + abs(g0["V_y"]) > 1e-8
+    seen = [g0]
+    dt = 0.1
+    A.bdf(0.0, x, dt, 4, order=2, callback=lambda t, x: seen.append(A.unpack(x)[1]))
+    X = np.array([[s["X_c_x"], s["X_c_y"]] for s in seen])
+    V = np.array([[s["V_x"], s["V_y"]] for s in seen])
+    assert np.abs((X[1] - X[0]) / dt - V[1]).max() < 1e-12
+    res = (3 * X[2:] - 4 * X[1:-1] + X[:-2]) / (2 * dt) - V[2:]
+    assert np.abs(res).max() < 1e-12 and np.abs(X[-1] - X[0]).max() > 1e-8
+    f4, g4 = A.unpack(x)
+    d = m.diagnostics(f4, g4)
+    o = m.observables(f4, g4)
+    assert np.allclose(d["centroid"], [g4["X_c_x"] + o["centroid_x"], g4["X_c_y"] + o["centroid_y"]], atol=1e-13)
+    cx, cy = m.pg.corners(f4["S"][-1])
+    assert np.allclose(d["grid/x"], g4["X_c_x"] + cx) and np.allclose(d["grid/y"], g4["X_c_y"] + cy)
+    assert d["grid/x"].shape == (9, 17) and np.allclose(d["grid/x"][:, -1], d["grid/x"][:, 0])
+    assert abs(d["area"] - o["area"]) < 1e-12 * o["area"]
 
 
 # ============================================== on the DAE core, 1 and 2 ranks (mpiexec) ====
@@ -476,8 +606,42 @@ def test_cell2d_two_ranks_equal_one():
     assert va["speed"] > 0
 
 
+def _wellposed(values=WELL_POSED):
+    """`python tests/test_cell2d.py wellposed ['{"m_f0": 40}']`: the well-posedness tables of
+    docs/cell2d.md for the experiment's readings (x400, Laplace tension) with the printed
+    (fixed) and the smoothed contractility: the continuum growth rate against k, the
+    rightmost discrete eigenvalue of angular mode n on 3 grids, the edge-mode table."""
+    grids = ((8, 32), (16, 64), (32, 128))
+    ks = (0.25, 0.5, 0.64, 0.75, 1.0, 1.5, 2.0, 3.0, 5.0, 10.0, 30.0)
+    print(f"parameters {values}")
+    for rd in ("fixed", "smoothed"):
+        m = cell(dict(values, Nr=6, Nphi=24), {"myosin2d": rd})
+        kk = np.linspace(1e-3, 50.0, 50000)
+        lam = m.bulk_rate(kk)
+        band = kk[lam > 0]
+        print(f"continuum lambda(k) [1/min], myosin2d {rd} (l_m = {np.sqrt(m.l_m2):g} um); k [1/um] = "
+              + " ".join(map(str, ks)))
+        print("   " + " ".join(f"{v:+.3f}" for v in m.bulk_rate(np.array(ks)))
+              + f"   max {lam.max():+.3f} at k = {kk[np.argmax(lam)]:.2f}"
+              + (f", band {band.min():.2f}-{band.max():.2f}" if len(band) else ", no band"))
+    ns = (0, 1, 2, 3, 4, 6, 8, 12, 16)
+    for rd in ("fixed", "smoothed"):
+        print(f"rightmost eigenvalue of angular mode n [1/min], attached homogeneous circle, myosin2d {rd}; n = "
+              + " ".join(map(str, ns)), flush=True)
+        for gr in grids:
+            lam = leading_rates(gr, ns, values, {"myosin2d": rd})[0]
+            print(f"  {gr[0]}x{gr[1]}: " + " ".join(f"{v:+.4f}" for v in lam), flush=True)
+    ns = (2, 3, 4, 8, 16, 32)
+    t = edge_rate_table(grids, ns, values, readings={})
+    print("edge-mode rates [1/min] (quasi-static), myosin2d smoothed, x400; n = " + " ".join(map(str, ns)))
+    for (ten, Nr), lam in t.items():
+        print(f"  {ten:8s} {Nr}x{4 * Nr}: " + " ".join(f"{x:+.3e}" if k < 4 * Nr // 2 + 1 else "    -     "
+                                                      for x, k in zip(lam, ns)), flush=True)
+
+
 def _tables():
-    """`python tests/test_cell2d.py tables`: the numbers quoted in docs/cell2d.md."""
+    """`python tests/test_cell2d.py tables`: the numbers quoted in docs/cell2d.md (the
+    predecessor's tables at the table's stress scale; `wellposed` for the chosen readings)."""
     gamma, R0 = 2.0, 1.5
     print("Hele-Shaw (gamma = 2, R = 1.5): relative error of the decay rate of edge mode n")
     for n in (1, 2, 3, 4):
@@ -492,7 +656,7 @@ def _tables():
     for label, vals in (("Phi0 = 2e-4 (friction layer resolved)", {"Phi0": 2e-4}), ("Phi0 = 0.02 (table)", {})):
         grids = ((8, 32), (16, 64), (32, 128))
         t = edge_rate_table(grids, ns, vals)
-        print(f"edge-mode rates [1/min], {label}; n = " + " ".join(map(str, ns)))
+        print(f"edge-mode rates [1/min], {label}, stress_scale2d one, myosin2d fixed; n = " + " ".join(map(str, ns)))
         for (ten, Nr), lam in t.items():
             print(f"  {ten:8s} {Nr}x{4 * Nr}: " + " ".join(f"{x:+.3e}" if k < 4 * Nr // 2 + 1 else "    -     "
                                                           for x, k in zip(lam, ns)))
@@ -501,7 +665,7 @@ def _tables():
     print("rightmost eigenvalue of angular mode n [1/min] at the attached homogeneous circle (table "
           "parameters, laplace); n = " + " ".join(map(str, ns)))
     for Nr, Nphi in ((8, 32), (16, 64), (32, 128)):
-        m = cell({"Nr": Nr, "Nphi": Nphi, "disrupt_T": 0.5, "perturb_sym": 0.0})
+        m = cell({"Nr": Nr, "Nphi": Nphi, "disrupt_T": 0.5, "perturb_sym": 0.0}, TABLE_SCALE)
         A = ArrayDAE(m)
         f, g = m.initial_fields()
         x = A.consistent(0.0, A.pack(f, g))
@@ -578,9 +742,13 @@ def _perf():
 
 if __name__ == "__main__":
     import sys as _sys
-    if _sys.argv[1] in ("tables", "perf"):
+    if _sys.argv[1] in ("tables", "perf", "wellposed"):
         import petsc4py
         petsc4py.init([_sys.argv[0]])
-        _tables() if _sys.argv[1] == "tables" else _perf()
+        if _sys.argv[1] == "wellposed":
+            import json
+            _wellposed(dict(WELL_POSED, **json.loads(_sys.argv[2])) if len(_sys.argv) > 2 else WELL_POSED)
+        else:
+            _tables() if _sys.argv[1] == "tables" else _perf()
     else:
         _mpi_main(_sys.argv[1])
