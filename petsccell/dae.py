@@ -273,12 +273,18 @@ class DAE:
         self._J = None
         self._coo = None
         self.counters = {"residual": 0, "jacobian": 0}
+        self.dm = self.new_dm()
+
+    def new_dm(self):
+        """A DMShell of this system: vector layout, Jacobian-pattern matrices, the named
+        field decomposition (fieldsplit), the DAE as app context.  The TS has ``self.dm``;
+        every other solver gets its own (a DM carries its solver's callbacks)."""
         shell = PETSc.DMShell().create(comm=self.comm)
-        shell.setGlobalVector(L.template)
+        shell.setGlobalVector(self.layout.template)
         shell.setCreateMatrix(lambda dm: self.jacobian_duplicate())
         shell.setCreateFieldDecomposition(lambda dm: self._field_decomposition())
         shell.setAppCtx(self)
-        self.dm = shell
+        return shell
 
     # ------------------------------------------------------------ the model ----
     @property
@@ -431,7 +437,9 @@ class DAE:
             own.reshape(-1)[ui] = (inner.reshape(-1)[ui] - us) / us
         L.own_to_vec(own, fa)
         if self.globals:
-            gsum = np.array([float(np.sum(ad.value(grows[g.name]))) for g in self.globals])
+            # per-point contributions (a scalar counts at every owned point, as in the Duals)
+            gsum = np.array([float(np.sum(np.broadcast_to(ad.value(grows[g.name]), L.owned_shape)))
+                             for g in self.globals])
             if self.size > 1:
                 gsum = self.mpi.allreduce(gsum)
             if self.rank == L.gowner:
@@ -771,6 +779,7 @@ class DAE:
                 snes.getKSP().reset()
 
         snes = PETSc.SNES().create(comm=self.comm)
+        snes.setDM(self.new_dm())            # the field splits for -<prefix>pc_type fieldsplit
         snes.setOptionsPrefix(prefix)
         if lag > 1:   # reuse Jacobian and factorization across solves (petsc4py has no setter)
             opts = PETSc.Options(prefix)

@@ -3,7 +3,7 @@
 Defaults are set programmatically and then ``setFromOptions`` is called once, so every
 PETSc option on the command line or in an options file wins:
   TS   bdf (order 2), adaptive (basic), -ts_max_time = -cell_t_final, matchstep;
-       the TS tolerances are relative to each field's typical magnitude (vector atol);
+       -ts_rtol = -ts_atol = 1e-5, relative to each field's typical magnitude (vector atol);
   SNES newtonls with backtracking;
   KSP  preonly + LU on one rank, preonly + redundant LU on several ranks (1-D systems are
        small; -pc_type fieldsplit with the named splits of the field declarations works).
@@ -22,6 +22,97 @@ from .models import make
 class SimulationError(RuntimeError):
     """A run that cannot go on (diverged solver, non-finite state): one line, exit 3."""
 
+
+# PETSc error codes that, while the solvers are set up, mean a bad option value or type:
+# ARG_WRONGSTATE, ARG_WRONG, ARG_OUTOFRANGE, UNKNOWN_TYPE, MISSING_FACTOR
+BAD_INPUT_CODES = {56, 62, 63, 86, 92}
+
+
+def petsc_message(e):
+    """One line from a PETSc error: its code and the innermost message."""
+    lines = [l.split("] ", 1)[-1].strip() for l in str(e).splitlines()]
+    msgs = [l for l in lines if l and "() at " not in l and not l.startswith("See ")
+            and not l.startswith("error code")]
+    msg = msgs[-1].rstrip(").") if msgs else "unknown"
+    return f"PETSc error {getattr(e, 'ierr', '?')}: {msg}"
+
+
+def snes_reason(r):
+    """'DIVERGED_LINE_SEARCH' etc. for a SNES converged reason."""
+    names = {v: k for k, v in vars(PETSc.SNES.ConvergedReason).items() if not k.startswith("_")}
+    return f"ended with {names.get(r, r)}"
+
+
+def ts_failure(ts, reason):
+    """Why the time integration stopped, at what model time, in one line."""
+    t, dt = ts.getTime(), ts.getTimeStep()
+    snes = ts.getSNES()
+    if reason == -1:
+        why = (f"the Newton solve of a step failed {ts.getSNESFailures()} times (last: "
+               f"{snes_reason(snes.getConvergedReason())[10:]}); -ts_max_snes_failures is the limit")
+    elif reason == -2:
+        why = f"steps were rejected {ts.getStepRejections()} times (-ts_max_reject)"
+    elif reason == -3:
+        why = "a linear solve failed"
+    else:
+        why = f"TS reason {reason}"
+    return f"time integration failed at t = {t:.6g} min (step size {dt:.3g} min): {why}"
+
+
+def bad_input(e):
+    """A PETSc error met while setting up: a ValueError (exit 2) if its code says bad option
+    input, else the error itself."""
+    if getattr(e, "ierr", 0) in BAD_INPUT_CODES:
+        return ValueError("bad PETSc option: " + petsc_message(e))
+    return e
+
+
+MAX_RECORDS = 1_000_000
+
+# petsccell's PETSc defaults (the options database wins).  TS tolerances 1e-5 (relative to
+# each field's typical magnitude): measured 2026-12-16 (README, "Accuracy"), PETSc's 1e-4
+# leaves v_b of `make run` (N = 200) off by 2.6e-4 relative, 1e-5 by 8.4e-5.
+SOLVER_DEFAULTS = {"ts_rtol": "1e-5", "ts_atol": "1e-5", "ts_adapt_dt_min": "1e-10", "ts_adapt_type": "basic"}
+
+# a SIGINT/SIGTERM received by this process (set by the handlers of install_stop_handlers)
+STOP = {"signal": 0}
+
+
+class Interrupted(KeyboardInterrupt):
+    """A run stopped by SIGINT/SIGTERM after writing a final record (exit 128 + signal)."""
+
+    def __init__(self, signum, t, msg):
+        super().__init__(msg)
+        self.signum, self.t = signum, t
+
+
+def signal_name(signum):
+    import signal
+    try:
+        return signal.Signals(signum).name
+    except ValueError:
+        return f"signal {signum}"
+
+
+def install_stop_handlers(raise_now=False):
+    """SIGINT and SIGTERM ask the running integration to stop after its current step (it
+    then writes a final record and closes the file); a second signal ends the process at
+    once.  With ``raise_now`` (drivers without a time loop) the first one also raises
+    KeyboardInterrupt."""
+    import os
+    import signal
+
+    def handler(signum, frame):
+        if STOP["signal"]:
+            signal.signal(signum, signal.SIG_DFL)
+            os.kill(os.getpid(), signum)
+            return
+        STOP["signal"] = signum
+        if raise_now:
+            raise KeyboardInterrupt(signal_name(signum))
+
+    signal.signal(signal.SIGINT, handler)
+    signal.signal(signal.SIGTERM, handler)
 
 STATS = ("wall_time", "steps", "rejected_steps", "snes_failures", "newton_its", "linear_its",
          "residual_evals", "jacobian_evals", "final_t", "n_outputs")
@@ -46,6 +137,10 @@ class Simulation:
         self.failure = None
         self._t_end = None
         self.records = []          # (t, headline observable) in memory, for summaries/tests
+        self.before_run = None     # callable(sim, ts) after set-up, before the first record
+        self.t0, self.dt0 = 0.0, None   # start time and step (a restart continues its source)
+        self.stopped_by = 0        # the signal (SIGINT/SIGTERM) that stopped the run
+        self.steps_done = 0        # completed time steps (set-up errors come before the first)
         self.diag = {}             # scalar diagnostics per record (rank 0)
 
     # --------------------------------------------------------------- solvers ----
@@ -68,8 +163,8 @@ class Simulation:
         ts.setTimeStep(1e-3)
         ts.setMaxSNESFailures(200)
         ts.setMaxStepRejections(-1)
-        _default_option(self.prefix, "ts_adapt_dt_min", "1e-10")
-        _default_option(self.prefix, "ts_adapt_type", "basic")
+        for k, v in SOLVER_DEFAULTS.items():
+            _default_option(self.prefix, k, v)
         snes = ts.getSNES()
         snes.setType(PETSc.SNES.Type.NEWTONLS)
         snes.setTolerances(rtol=1e-10, atol=1e-10, stol=1e-14, max_it=30)
@@ -94,12 +189,13 @@ class Simulation:
         m = self.model
         X = m.createGlobalVec()
         if self.P.restart:
-            from .output import read_state
-            f, g = read_state(self.P.restart, m)
-            m.scatter(f, g, X)
+            from .output import read_record
+            rec = read_record(self.P.restart, m, self.P.restart_time)
+            m.scatter(rec["fields"], rec["globals"], X)
+            self.t0, self.dt0 = rec["t"], rec["dt"]
         else:
             m.initial_state(X)
-        reason = m.solve_algebraic(0.0, X)
+        reason = m.solve_algebraic(self.t0, X)
         if reason < 0:
             raise SimulationError(f"no consistent initial state: the algebraic equations did not converge "
                                   f"(SNES reason {reason}; try -init_snes_monitor)")
@@ -108,9 +204,22 @@ class Simulation:
     # -------------------------------------------------------------------- run ----
     def run(self, X=None):
         m = self.model
-        ts = self.make_ts()
-        if X is None:
-            X = self.initial()
+        try:
+            ts = self.make_ts()
+            if X is None:
+                X = self.initial()
+        except PETSc.Error as e:
+            raise bad_input(e) from None
+        ts.setTime(self.t0)
+        if self.dt0 is not None and np.isfinite(self.dt0) and self.dt0 > 0 and not PETSc.Options(
+                self.prefix).hasName("ts_time_step"):
+            ts.setTimeStep(self.dt0)
+        if self.P.restart and ts.getMaxTime() <= self.t0 + 1e-12:
+            raise ValueError(f"the restart continues at t = {self.t0:g} min, which is not before the final time "
+                             f"{ts.getMaxTime():g} min (-cell_t_final / -ts_max_time are absolute times)")
+        self.check_records(ts)
+        if self.before_run is not None:      # the CLI's checks and banner, before anything is written
+            self.before_run(self, ts)
         self.writer = None
         rank0 = self.comm.getRank() == 0
         if self.output and rank0:
@@ -131,20 +240,43 @@ class Simulation:
         # integrate segment by segment so that steps land on the protocol switch times
         try:
             self._integrate(ts, X)
-        except BaseException:
-            if self.writer is not None:      # keep what was computed (Ctrl-C, PETSc errors)
+        except BaseException as e:
+            err = e
+            if isinstance(e, PETSc.Error):
+                if self.steps_done == 0 and isinstance(bad_input(e), ValueError):
+                    err = bad_input(e)         # e.g. a solver package that is not there
+                else:
+                    err = SimulationError(f"time integration failed at t = {ts.getTime():.6g} min (step size "
+                                          f"{ts.getTimeStep():.3g} min): {petsc_message(e)}")
+            if self.writer is not None:      # keep what was computed, and say why it ended
+                status = "interrupted" if isinstance(e, KeyboardInterrupt) else "failed"
+                self.writer.finish({}, status=status, reason=str(err) or type(err).__name__, t=ts.getTime())
                 self.writer.close()
-            raise
+            if err is e:
+                raise
+            raise err from None
         reason = ts.getConvergedReason()
         stats = self.stats(ts, X)
-        if self.failure is None and reason < 0:
-            self.failure = f"time integration failed at t = {ts.getTime():.6g} min: TS reason {reason}"
+        if self.failure is None and reason < 0 and not self.stopped_by:
+            self.failure = ts_failure(ts, reason)
         # record the final state if it is past the last output time
         if self.failure is None and self.records and ts.getTime() > self.records[-1][0] + 1e-12:
             self._write(ts.getTime(), X)
         stats["n_outputs"] = len(self.records)
+        if self.stopped_by and self.failure is None:
+            name = signal_name(self.stopped_by)
+            msg = f"stopped by {name} at t = {ts.getTime():.6g} min"
+            if self.writer is not None:
+                self.writer.finish(stats, status="interrupted", reason=msg, t=ts.getTime())
+                self.writer.close()
+            self.X, self.stats_ = X, stats
+            raise Interrupted(self.stopped_by, ts.getTime(), msg)
         if self.writer is not None:
-            self.writer.finish(stats)
+            if self.failure:
+                self.writer.finish(stats, status="failed", reason=self.failure, t=ts.getTime())
+            else:
+                why = "steady state reached" if self.steady else "final time reached"
+                self.writer.finish(stats, status="finished", reason=why, t=ts.getTime())
             self.writer.close()
         self.X = X
         self.stats_ = stats
@@ -157,11 +289,19 @@ class Simulation:
         m = self.model
         t_end = ts.getMaxTime()
         self._t_end = t_end
-        stops = sorted(b for b in m.model.breakpoints() if ts.getTime() < b < t_end) + [t_end]
+        t0 = ts.getTime()
+        eps = 1e-12 * max(1.0, abs(t0))
+        # a restart at a switch time continues from the record written just before the switch
+        if self.P.restart and t0 > 0 and any(abs(b - t0) <= eps for b in m.model.breakpoints()):
+            self._switch(t0, X)
+            if m.solve_algebraic(t0, X) < 0:
+                self.failure = f"no consistent state after the switch at t = {t0:g} min"
+                return
+        stops = sorted(b for b in m.model.breakpoints() if t0 + eps < b < t_end) + [t_end]
         for tb in stops:
             ts.setMaxTime(tb)
             ts.solve(X)
-            if self.failure is not None or ts.getConvergedReason() < 0 or self.steady:
+            if self.failure is not None or ts.getConvergedReason() < 0 or self.steady or self.stopped_by:
                 break
             if tb < t_end:     # re-make the algebraic unknowns consistent with the new RHS
                 self._switch(tb, X)
@@ -169,6 +309,14 @@ class Simulation:
                     self.failure = f"no consistent state after the switch at t = {tb:g} min"
                     break
         ts.setMaxTime(t_end)
+
+    def check_records(self, ts):
+        """At most MAX_RECORDS output records (a tiny -cell_output_dt would write for ever)."""
+        span = ts.getMaxTime() - ts.getTime()
+        n = span / self.P.output_dt if span > 0 else 0.0
+        if n > MAX_RECORDS:
+            raise ValueError(f"-cell_output_dt {self.P.output_dt:g} gives {n:.3g} records from t = {ts.getTime():g} "
+                             f"to {ts.getMaxTime():g} min; at most {MAX_RECORDS} are written: raise -cell_output_dt")
 
     def _switch(self, tb, X):
         """The model's state change at the protocol switch time tb (if any)."""
@@ -201,12 +349,16 @@ class Simulation:
             if not all(np.all(np.isfinite(a)) for a in f.values()) or not all(np.isfinite(list(g.values()))):
                 self.failure = f"non-finite state at t = {t:.6g} min"
             obs = dae.model.observables(f, g)
+            stop = dae.model.stop_reason(t, f, g)
+            if stop and self.failure is None:
+                self.failure = stop
             diag = dae.model.diagnostics(f, g)
             for k, v in diag.items():
                 if np.ndim(v) == 0:
                     self.diag.setdefault(k, []).append(float(v))
             if self.writer is not None:
-                self.writer.write(t, f, g, obs, diag)
+                ts = getattr(self, "ts", None)
+                self.writer.write(t, f, g, obs, diag, dt=ts.getTimeStep() if ts is not None else float("nan"))
             head = obs[dae.model.headline]
         head = self.comm.tompi4py().bcast(head, root=0)
         fail = self.comm.tompi4py().bcast(self.failure, root=0)
@@ -235,6 +387,14 @@ class Simulation:
                 ts.setConvergedReason(PETSc.TS.ConvergedReason.CONVERGED_USER)
         X.copy(self._Xprev)
         self._tprev = t
+        self.steps_done += 1
+        sig = STOP["signal"]
+        if self.comm.getSize() > 1:       # the decision must be collective
+            from mpi4py import MPI
+            sig = self.comm.tompi4py().allreduce(sig, op=MPI.MAX)
+        if sig:
+            self.stopped_by = sig
+            ts.setConvergedReason(PETSc.TS.ConvergedReason.CONVERGED_USER)
         if self.failure is not None:
             ts.setConvergedReason(PETSc.TS.ConvergedReason.CONVERGED_USER)
 
@@ -251,10 +411,13 @@ class Simulation:
                 # tolerance); with -cell_output_project the algebraic unknowns are then
                 # projected back onto the constraints at that time
                 ts.interpolate(self._next_out, self._Y)
-                if P.output_project and self.model.solve_algebraic(self._next_out, self._Y, prefix="output_",
-                                                                   lag=5) < 0:
-                    self.failure = f"projection of the output state at t = {self._next_out:g} min failed"
-                    return
+                if P.output_project:
+                    r = self.model.solve_algebraic(self._next_out, self._Y, prefix="output_", lag=5)
+                    if r < 0:
+                        self.failure = (f"the state at t = {self._next_out:g} min (interpolated between steps) has "
+                                        f"no consistent flow: Newton on the algebraic equations {snes_reason(r)} "
+                                        f"(step size {ts.getTimeStep():.3g} min at t = {t:.6g} min)")
+                        return
                 self._write(self._next_out, self._Y)
             self._next_out += P.output_dt
         if self.failure is not None:      # stops at the next post-step
