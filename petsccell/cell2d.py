@@ -549,6 +549,14 @@ class Cell2D(Model):
             out["yield"] = (out["V_in"] > 0.0) & (out["D_thr"] > 0.0)   # detaching at the threshold
         return out
 
+    def summary(self):
+        P = self.P
+        rd = P.readings
+        lm = f", l_m = {P.l_m:g} um" if rd["myosin2d"] == "smoothed" else ""
+        return (f"grid {P.Nr} x {P.Nphi}, R = {P.R_cell:g} um, m_f0 = {P.m_f0:g} uM, stresses x{P.stress_factor_2d:g}"
+                f"{lm}, tau_Gamma = {P.tau_Gamma:g} Pa, h_tip = {P.h_tip:g} um, disrupt_T = {P.disrupt_T:g} Pa, "
+                f"Adh0 = {P.Adh0:g}, noise {P.noise_amp:g} (seed {P.seed})")
+
     def stop_reason(self, t, f, g):
         """One line if the map is about to fail (star shape lost), else None."""
         ca = self.pg.cos_alpha(f["S"][-1])

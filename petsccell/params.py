@@ -315,9 +315,11 @@ READINGS += [
 READING_BY_NAME.update({r.name: r for r in READINGS})
 PARAMS += [
     Param("R_cell", 6.0, "um", "initial radius of the 2-D cell (a circle)", bounds="pos"),
-    Param("tau_Gamma", 0.05, "Pa", "membrane tension at the 2-D edge (a boundary pressure)"),
+    Param("tau_Gamma", 25.0, "Pa", "membrane tension at the 2-D edge (a boundary pressure; the table's tau0, for "
+          "the x400 stress scale)"),
     Param("h_tip", 0.2, "um", "lamellar tip height: Laplace pressure tau_Gamma h_tip kappa (-cell_edge_tension laplace)"),
-    Param("disrupt_T", 0.05, "Pa", "network disruption threshold at the 2-D edge (-cell_disruption)"),
+    Param("disrupt_T", 132.0, "Pa", "network disruption threshold at the 2-D edge (-cell_disruption; at m_f0 = 30 "
+          "uM the threshold T_d a^B/A is 1.6 psi at theta*: the circle starts attached)"),
     Param("K_B", 50.0, "uM", "half-saturation of tip-bound actin a^B = A a/(K_B + a) (2-D threshold)", bounds="pos"),
     Param("l_m", 1.0, "um", "smoothing length of the contractile stress (-cell_myosin2d smoothed)"),
     Param("Nr", 32, "", "2-D grid: radial cells", kind="int", bounds="int>=4", group="numerics"),

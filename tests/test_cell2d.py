@@ -307,15 +307,22 @@ def algebraic_block(m, A, x):
     return J, keep
 
 
-def test_cell2d_no_spurious_pressure_mode():
+TABLE_SCALE = {"stress_scale2d": "one", "myosin2d": "fixed"}     # the predecessor's tables ...
+TABLE_VALUES = {"tau_Gamma": 0.05, "disrupt_T": 0.05}             # ... and its tension and threshold
+
+
+@pytest.mark.parametrize("values,readings", [(TABLE_VALUES, TABLE_SCALE), ({}, None)])
+def test_cell2d_no_spurious_pressure_mode(values, readings):
     """Collocated (v, p): the Darcy/Laplace row carries a compact pressure Laplacian, so the
-    checkerboard p_ij = (-1)^(i+j) is no near-null vector of the (v, p, p_b) block: its
+    checkerboard p_ij = (-1)^(i+j) is no near-null vector of the (v, p, p_b, psi) block: its
     residual is far above the smallest singular value, the singular vector of the smallest
     singular value has no checkerboard content, and the smallest singular value does not
-    collapse under refinement (6x12 -> 12x24: like a Laplacian, ~1/4 per halving)."""
+    collapse under refinement (6x12 -> 12x24: like a Laplacian, ~1/4 per halving); at the
+    table's stress scale (where it was first measured) and at the defaults (x400,
+    smoothed).  The control (varphi -> infinity) at the table's scale."""
     smin = []
     for Nr, Nphi in ((6, 12), (12, 24)):
-        m = cell({"Nr": Nr, "Nphi": Nphi})
+        m = cell(dict(values, Nr=Nr, Nphi=Nphi), readings)
         A = ArrayDAE(m)
         f, g = m.initial_fields()
         x = A.consistent(0.0, A.pack(f, g))
@@ -333,7 +340,7 @@ def test_cell2d_no_spurious_pressure_mode():
     # the test sees the mode where it exists: with k = (1 - theta)/(varphi theta) -> 0
     # (varphi = 2e6, the incompressible limit of collocated v, p) the checkerboard is the
     # near-null vector
-    m = cell({"Nr": 6, "Nphi": 12, "varphi": 2e6})
+    m = cell(dict(TABLE_VALUES, Nr=6, Nphi=12, varphi=2e6), TABLE_SCALE)
     A = ArrayDAE(m)
     f, g = m.initial_fields()
     x = A.consistent(0.0, A.pack(f, g))
@@ -345,23 +352,21 @@ def test_cell2d_no_spurious_pressure_mode():
     assert abs(v[ip] @ cb) / np.linalg.norm(cb) > 0.9 * np.linalg.norm(v)
 
 
-TABLE_SCALE = {"stress_scale2d": "one", "myosin2d": "fixed"}     # the predecessor's tables
-
-
 def edge_rate_table(grids, ns, values=None, tensions=("constant", "laplace"), readings=TABLE_SCALE):
     """{(tension, Nr): [quasi-static edge rate of mode n for n in ns]} at the attached
     homogeneous circle (a steady state: disrupt_T = 0.5 Pa at the table's stress scale, 1e5
     Pa at x400, keeps every edge point attached)."""
     table = {}
-    Td = 0.5 if readings.get("stress_scale2d") == "one" else 1e5
+    old = readings.get("stress_scale2d") == "one"
+    base = dict(TABLE_VALUES, disrupt_T=0.5) if old else {"disrupt_T": 1e5}
     for tension in tensions:
         for Nr, Nphi in grids:
-            m = cell(dict({"Nr": Nr, "Nphi": Nphi, "disrupt_T": Td, "perturb_sym": 0.0}, **(values or {})),
+            m = cell(dict(base, Nr=Nr, Nphi=Nphi, perturb_sym=0.0, **(values or {})),
                      dict(readings, edge_tension=tension))
             A = ArrayDAE(m)
             f, g = m.initial_fields()
             x = A.consistent(0.0, A.pack(f, g))
-            assert np.abs(A.residual(0.0, x, np.zeros(A.n))).max() < 1e-12     # steady
+            assert np.abs(A.residual(0.0, x, np.zeros(A.n))).max() < 1e-10     # steady (Newton tol 1e-11)
             table[tension, Nr] = [edge_rate(m, *A.mode_matrices(0.0, x, n, vector=[("v_x", "v_y")])).real
                                   for n in ns]
     return table
@@ -384,7 +389,7 @@ def test_cell2d_edge_mode_rates_tension_readings():
     assert np.all(d2[:3] < 0.5 * d1[:3])
 
 
-WELL_POSED = {"m_f0": 40.0, "tau_Gamma": 25.0}      # the experiment's contractility and tension
+WELL_POSED = {"m_f0": 30.0, "tau_Gamma": 25.0}      # the experiment's contractility and tension
 
 
 def leading_rates(grid, ns, values=None, readings=None):
@@ -408,15 +413,19 @@ def test_cell2d_contractility_cutoff_well_posed():
     rightmost growth rates of the angular modes keep rising under refinement (no short-wave
     cutoff: n = 8 by more than 0.3/min per halving of the grid), with the smoothed
     contractility (l_m = 1 um) they converge (the change per halving shrinks by at least 2
-    at every n), on 6x24, 12x48, 24x96 at the x400 stress scale.  The continuum rate
+    at every n of the unstable band, and n = 8, beyond it, stays within 0.05/min of zero),
+    on 6x24, 12x48, 24x96 at the x400 stress scale.  The continuum rate
     ``bulk_rate`` has a maximum at a finite k and is negative beyond its band."""
-    ns = (0, 1, 2, 4, 8)
+    ns = (0, 1, 2, 4, 6, 8)
     grids = ((6, 24), (12, 48), (24, 96))
     fixed = [leading_rates(g, ns, WELL_POSED, {"myosin2d": "fixed"})[0] for g in grids]
     smooth = [leading_rates(g, ns, WELL_POSED)[0] for g in grids]
-    assert np.all(np.diff([r[4] for r in fixed]) > 0.3)
-    d1, d2 = np.abs(smooth[1] - smooth[0]), np.abs(smooth[2] - smooth[1])
-    assert np.all(d2 < 0.5 * d1 + 1e-4), (d1, d2)
+    assert np.all(np.diff([r[-1] for r in fixed]) > 0.3)
+    # in the unstable band (n <= 6) the change per halving shrinks; beyond it (n = 8) the
+    # rate stays near zero on every grid (no grid-scale growth)
+    d1, d2 = np.abs(smooth[1] - smooth[0])[:-1], np.abs(smooth[2] - smooth[1])[:-1]
+    assert np.all(d2 < 0.5 * d1), (d1, d2)
+    assert max(abs(r[-1]) for r in smooth) < 0.05
     m = leading_rates((6, 24), (0,), WELL_POSED)[1]
     k = np.linspace(0.01, 20.0, 4000)
     lam = m.bulk_rate(k)
@@ -665,7 +674,7 @@ def _tables():
     print("rightmost eigenvalue of angular mode n [1/min] at the attached homogeneous circle (table "
           "parameters, laplace); n = " + " ".join(map(str, ns)))
     for Nr, Nphi in ((8, 32), (16, 64), (32, 128)):
-        m = cell({"Nr": Nr, "Nphi": Nphi, "disrupt_T": 0.5, "perturb_sym": 0.0}, TABLE_SCALE)
+        m = cell(dict(TABLE_VALUES, Nr=Nr, Nphi=Nphi, disrupt_T=0.5, perturb_sym=0.0), TABLE_SCALE)
         A = ArrayDAE(m)
         f, g = m.initial_fields()
         x = A.consistent(0.0, A.pack(f, g))
@@ -676,7 +685,7 @@ def _tables():
           "pressure checkerboard, checkerboard content of the smallest singular vector")
     for varphi in (2.0, 2e6):
         for Nr, Nphi in ((6, 12), (12, 24)):
-            m = cell({"Nr": Nr, "Nphi": Nphi, "varphi": varphi})
+            m = cell(dict(TABLE_VALUES, Nr=Nr, Nphi=Nphi, varphi=varphi), TABLE_SCALE)
             A = ArrayDAE(m)
             f, g = m.initial_fields()
             x = A.consistent(0.0, A.pack(f, g))
