@@ -38,6 +38,9 @@ CASES = [  # name, extra options, t_final
     ("mf30_T90", ["-cell_disrupt_T", "90"], 15),
     ("mf30_T60", ["-cell_disrupt_T", "60"], 5),
     ("mf30_none", ["-cell_disruption", "none"], 5),
+    ("mf30_lm2", ["-cell_l_m", "2"], 15),
+    ("mf30_h1", ["-cell_h_tip", "1"], 15),
+    ("mf30_tau100", ["-cell_tau_Gamma", "100"], 15),
 ]
 
 
@@ -99,12 +102,29 @@ def summarize(h5):
     return row
 
 
+def _num(v):
+    try:
+        return float(v)
+    except ValueError:
+        return float("nan")
+
+
 def runs(timeout, only):
     from petsccell.provenance import code_state, write_rows
+    import csv
     os.makedirs(OUT, exist_ok=True)
+    done = {}
+    path = os.path.join(OUT, "scan_runs.csv")
+    if os.path.exists(path):          # rows of earlier invocations (--only reruns some cases)
+        with open(path) as fh:
+            for r in csv.DictReader(fh):
+                done[r["case"]] = {k: (_num(v) if k not in ("case", "options", "end", "status", "reason") else v)
+                                   for k, v in r.items()}
     rows = []
     for name, extra, tf in CASES:
         if only and name not in only:
+            if name in done:
+                rows.append(done[name])
             continue
         h5 = os.path.join(OUT, f"scan_{name}.h5")
         cmd = [os.path.join(ROOT, ".venv", "bin", "petsccell"), "-options_file", "options/cell2d.opts",
@@ -131,18 +151,19 @@ def runs(timeout, only):
         print(row, flush=True)
     write_rows(os.path.join(OUT, "scan_runs.csv"), rows)
     with open(os.path.join(OUT, "scan_runs.md"), "w") as fh:
-        fh.write(f"`python runs/cell2d_scan.py runs` ({code_state()}, {time.strftime('%Y-%m-%d')}): "
+        fh.write(f"`python runs/cell2d_scan.py runs` ({code_state()}, {time.strftime('%Y-%m-%d')}; rows of "
+                 "earlier invocations kept): "
                  "options/cell2d.opts on 16 x 32 with one change per case; values at a time, not steady states\n\n"
                  "| case | change | t_final | onset (|V| > 0.01) [min] | |V| 5 min | |V| 10 min | max |V| "
                  "[um/min] | theta centre/edge at 5 min | max detached | min cos a | reached t [min] | end | wall [s] |\n"
                  "|---|---|---|---|---|---|---|---|---|---|---|---|---|\n")
         for r in rows:
-            fh.write(f"| {r['case']} | {r['options'] or '-'} | {r['t_final']} | {r.get('onset', float('nan')):.2f} | "
+            fh.write(f"| {r['case']} | {r['options'] or '-'} | {float(r['t_final']):g} | {r.get('onset', float('nan')):.2f} | "
                      f"{r.get('speed_5', float('nan')):.2e} | {r.get('speed_10', float('nan')):.2e} | "
                      f"{r.get('speed_max', float('nan')):.2e} | {r.get('theta_centre_5', float('nan')):.4f} / "
                      f"{r.get('theta_edge_5', float('nan')):.4f} | {r.get('detached_max', float('nan')):.2f} | "
                      f"{r.get('cos_alpha_min', float('nan')):.3f} | {r.get('t_end', float('nan')):.2f} | "
-                     f"{r['end'][:90]} | {r['wall_s']} |\n")
+                     f"{r['end'][:90]} | {float(r['wall_s']):g} |\n")
 
 
 if __name__ == "__main__":
