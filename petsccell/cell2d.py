@@ -561,6 +561,8 @@ class Cell2D(Model):
                 f"{lm}, tau_Gamma = {P.tau_Gamma:g} Pa, h_tip = {P.h_tip:g} um, disrupt_T = {P.disrupt_T:g} Pa, "
                 f"Adh0 = {P.Adh0:g}, noise {P.noise_amp:g} (seed {P.seed})")
 
+    stop_check = "step"      # the edge can fold within one record interval
+
     def stop_reason(self, t, f, g):
         """One line if the map is about to fail (star shape lost), else None."""
         ca = self.pg.cos_alpha(f["S"][-1])

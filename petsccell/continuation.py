@@ -170,6 +170,9 @@ class SteadySolver:
                 self.counters["newton"] += 1
                 self.F.scale(-1.0)
                 self.ksp.solve(self.F, dX)
+                if self.ksp.getConvergedReason() < 0:
+                    raise ContinuationError(f"the linear solve of Newton iteration {it} failed "
+                                            f"(KSP reason {self.ksp.getConvergedReason()})")
                 step = 1.0
                 while step > 1e-6:
                     X.copy(Y)

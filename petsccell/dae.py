@@ -27,6 +27,8 @@ u = scale here; models never see them.
 """
 from __future__ import annotations
 
+import os
+
 import numpy as np
 from petsc4py import PETSc
 
@@ -272,7 +274,7 @@ class DAE:
             self._unused_flat = (ui, us.reshape(-1)[ui])
         self._J = None
         self._coo = None
-        self.counters = {"residual": 0, "jacobian": 0}
+        self.counters = {"residual": 0, "jacobian": 0, "pattern_growth": 0, "pattern_added": 0}
         self.dm = self.new_dm()
 
     def new_dm(self):
@@ -463,9 +465,10 @@ class DAE:
     def _build_pattern(self, rows, grows):
         """COO (row, col) lists from the keys the residual produced; remembers the key
         tuple of every row block (the values are then one concatenation of the stacked
-        partials)."""
+        partials).  Also sets ``self._coo_cls``: the block (row field or global, key) of
+        every entry, the unit in which the pattern grows."""
         L = self.layout
-        I, Jc, plan = [], [], []
+        I, Jc, plan, cls = [], [], [], []
         for f in self.fields:
             r = rows[f.name]
             keys = r.k if isinstance(r, ad.Dual) else ()
@@ -473,6 +476,7 @@ class DAE:
             for k in keys:
                 I.append(rr)
                 Jc.append(self._key_cols(k).ravel())
+                cls.append(np.full(len(rr), len(cls), dtype=np.int32))
             plan.append(("row", f.name, keys))
         for g in self.globals:
             r = grows[g.name]
@@ -482,11 +486,14 @@ class DAE:
                 c = self._key_cols(k).ravel()
                 I.append(np.where(c >= 0, gi, -1))
                 Jc.append(c)
+                cls.append(np.full(len(c), len(cls), dtype=np.int32))
             plan.append(("grow", g.name, keys))
         # every row has a diagonal entry (Dirichlet rows, LU needs it)
         own = np.arange(L.nloc, dtype=np.int64) + L.rstart
         I.append(own)
         Jc.append(own)
+        cls.append(np.full(len(own), len(cls), dtype=np.int32))
+        self._coo_cls = np.concatenate(cls)
         # unused slots: their rows are zeroed and their diagonal set to 1/scale
         Ic = np.concatenate(I)
         unused_rows = np.zeros(L.nloc, dtype=bool)
@@ -651,7 +658,18 @@ class DAE:
         if self.size > 1:
             grow = self.mpi.allreduce(grow, op=_lor())
         if grow:                      # an entry left out of the pattern became nonzero
-            self._keep[self._drop_idx[hit]] = True
+            # grow by whole blocks (row field, key): an entry that switches on at one point
+            # (an upwind direction, a branch of a switch) will at others too, and every
+            # growth costs a new preallocation and preconditioner set-up
+            hitcls = np.unique(self._coo_cls[self._drop_idx[hit]])
+            if self.size > 1:
+                hitcls = np.unique(np.concatenate(self.mpi.allgather(hitcls)))
+            add = self._coo_valid & ~self._keep & np.isin(self._coo_cls, hitcls)
+            self._keep |= add
+            self.counters["pattern_growth"] += 1
+            self.counters["pattern_added"] += int(add.sum())
+            if os.environ.get("PETSCCELL_DEBUG_PATTERN"):
+                print(f"[pattern] +{int(add.sum())} at t={t:.4g}", flush=True)
             self._set_pattern_index()
             self._pattern += 1
         changed = self._mat_pattern.get(J.handle) != self._pattern

@@ -74,9 +74,14 @@ class Model:
         """State change at a protocol switch time t: (f, g, message) or None."""
         return None
 
+    # when the driver calls stop_reason: at every record ("record") or after every
+    # accepted time step ("step": for checks a step can cross between records)
+    stop_check = "record"
+
     def stop_reason(self, t, f, g):
         """One line if the run must stop at this record (e.g. the 2-D map about to lose its
-        star shape), else None.  Checked by the driver at every record."""
+        star shape), else None.  Checked by the driver at every record (and after every
+        step if ``stop_check == "step"``)."""
         return None
 
     def summary(self):

@@ -239,6 +239,9 @@ PARAMS = [
     Param("progress", 2.0, "s", "wall-clock interval of progress lines (0: off)", group="output"),
     Param("steady_tol", 0.0, "1/min", "stop when max |dU/dt|/scale < tol on 2 consecutive steps (0: off)",
           group="run"),
+    Param("dt_stop", 1e-7, "min", "stop with one line when 10 consecutive accepted time steps are shorter "
+          "than this (a step-size collapse: a blow-up, or a switch Newton cannot cross; 0: off)",
+          bounds="nonneg", group="run"),
     Param("plot", False, "", "write a PNG of v_b(t) and final profiles next to the output",
           kind="bool", group="output"),
     # --- `petsccell sweep` ---------------------------------------------------------

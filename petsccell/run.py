@@ -135,6 +135,8 @@ class Simulation:
         self.log = log if self.comm.getRank() == 0 else (lambda *a, **k: None)
         self.prefix = options_prefix
         self.failure = None
+        self._n_small = 0
+        self._stopped_after_step = False   # the failure came from _check_step (state valid)
         self._t_end = None
         self.records = []          # (t, headline observable) in memory, for summaries/tests
         self.before_run = None     # callable(sim, ts) after set-up, before the first record
@@ -259,8 +261,10 @@ class Simulation:
         stats = self.stats(ts, X)
         if self.failure is None and reason < 0 and not self.stopped_by:
             self.failure = ts_failure(ts, reason)
-        # record the final state if it is past the last output time
-        if self.failure is None and self.records and ts.getTime() > self.records[-1][0] + 1e-12:
+        # record the final state if it is past the last output time (also when a check after
+        # an accepted step stopped the run: that state is valid, and shows why it stopped)
+        if ((self.failure is None or self._stopped_after_step) and self.records
+                and ts.getTime() > self.records[-1][0] + 1e-12):
             self._write(ts.getTime(), X)
         stats["n_outputs"] = len(self.records)
         if self.stopped_by and self.failure is None:
@@ -388,6 +392,8 @@ class Simulation:
         X.copy(self._Xprev)
         self._tprev = t
         self.steps_done += 1
+        if self.failure is None:
+            self._check_step(ts, t, dt, X)
         sig = STOP["signal"]
         if self.comm.getSize() > 1:       # the decision must be collective
             from mpi4py import MPI
@@ -397,6 +403,27 @@ class Simulation:
             ts.setConvergedReason(PETSc.TS.ConvergedReason.CONVERGED_USER)
         if self.failure is not None:
             ts.setConvergedReason(PETSc.TS.ConvergedReason.CONVERGED_USER)
+
+    def _check_step(self, ts, t, dt, X):
+        """After an accepted step: the step-size collapse guard (-cell_dt_stop) and, for
+        models that ask for it, the model's stop check (collective)."""
+        P = self.P
+        t_end = ts.getMaxTime() if self._t_end is None else self._t_end
+        small = P.dt_stop > 0 and 0 < dt < P.dt_stop and t < t_end - 1e-9 * max(1.0, abs(t_end))
+        self._n_small = self._n_small + 1 if small else 0
+        if self._n_small >= 10:
+            self.failure = (f"step size collapsed at t = {t:.6g} min: 10 consecutive steps shorter than "
+                            f"-cell_dt_stop {P.dt_stop:g} min (the last {dt:.3g} min)")
+            self._stopped_after_step = True
+            return
+        if getattr(self.model.model, "stop_check", "record") == "step":
+            data = self.model.gather(X)
+            stop = self.model.model.stop_reason(t, *data) if data is not None else None
+            if self.comm.getSize() > 1:
+                stop = self.comm.tompi4py().bcast(stop, root=0)
+            if stop:
+                self.failure = stop
+                self._stopped_after_step = True
 
     def _monitor(self, ts, step, t, X):
         P = self.P

@@ -86,3 +86,22 @@ def test_stop_reason_ends_the_run_with_its_line(relax2d, tmp_path):
         assert f["t"][-1] == pytest.approx(1.0)                         # the record that stopped it
         assert f["run/status"][()].decode().strip() == "failed"
         assert "stops itself" in f["run/reason"][()].decode()
+
+
+def test_per_step_stop_check_stops_between_records_and_records_the_state(relax2d, tmp_path):
+    """A model with stop_check = "step" is checked after every accepted step: the run
+    stops at the first step past the time, not at the next record, and that state is
+    the file's last record."""
+    from petsccell.run import SimulationError
+    Relax2D.stop_check = "step"
+    try:
+        with pytest.raises(SimulationError, match="relax2d stops itself at t = 0.9") as e:
+            run(tmp_path, perturb_time=0.9)
+    finally:
+        del Relax2D.stop_check
+    t_stop = float(str(e.value).split("t = ")[1].split()[0])
+    assert 0.9 <= t_stop < 1.0                                           # before the record at 1.0
+    with h5py.File(tmp_path / "r.h5", "r") as f:
+        assert f["t"][-1] == pytest.approx(t_stop, rel=1e-5)
+        assert f["t"][-2] == pytest.approx(0.5)
+        assert f["run/status"][()].decode().strip() == "failed"

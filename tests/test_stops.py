@@ -1,0 +1,31 @@
+"""Runs that stop after an accepted step (the step-size collapse guard, a model's per-step
+stop check) end with one line and exit 3, and their file is marked failed with the state
+at the stop as its last record."""
+import h5py
+import numpy as np
+
+from helpers import run_cli
+
+
+def test_step_size_collapse_stops_with_one_line_and_a_final_record(tmp_path):
+    out = tmp_path / "c.h5"
+    # every step of this run is shorter than 1e3 min: the guard stops it after 10 steps
+    r = run_cli(["-cell_N", "40", "-ts_max_time", "200", "-cell_output_dt", "50", "-cell_dt_stop", "1e3",
+                 "-cell_output", str(out)])
+    assert r.returncode == 3, r.stdout + r.stderr
+    err = [ln for ln in r.stderr.splitlines() if ln.strip()]
+    assert len(err) == 1 and "step size collapsed at t = " in err[0] and "-cell_dt_stop 1000" in err[0], r.stderr
+    with h5py.File(out, "r") as f:
+        assert f["run/status"][()].decode() == "failed"
+        assert "step size collapsed" in f["run/reason"][()].decode()
+        t = f["t"][:]
+        t_stop = float(f["run/t_end"][()])
+        assert 0 < t_stop < 200
+        assert np.isclose(t[-1], t_stop)            # the state at the stop is the last record
+        assert np.all(np.isfinite(f["fields/theta"][-1]))
+
+
+def test_dt_stop_zero_turns_the_guard_off(tmp_path):
+    r = run_cli(["-cell_N", "40", "-ts_max_time", "20", "-cell_output_dt", "10", "-cell_dt_stop", "0",
+                 "-cell_output", str(tmp_path / "d.h5")])
+    assert r.returncode == 0, r.stdout + r.stderr
