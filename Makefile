@@ -5,11 +5,12 @@ VENV   := .venv
 PY     := $(VENV)/bin/python
 CELL   := $(VENV)/bin/petsccell
 
-.PHONY: setup test test-fast run figures bench clean help
+.PHONY: setup test test-fast run run-1d run-2d figures bench clean help
 
 help:
 	@echo "make setup   .venv with PETSc (MUMPS, SuperLU_dist), petsc4py, petsccell (about 30 min the first time on a machine)"
-	@echo "make run     main job: simplified-model polarization -> runs/simplified.{h5,png}"
+	@echo "make run     main job: simplified-model polarization -> runs/simplified.{h5,png} (= make run-1d)"
+	@echo "make run-2d  the 2-D cell (Fig. cellFragment, 32 x 64, 10 min) -> runs/cell2d.{h5,png,gif,xmf}, runs/cell2d_trajectory.png"
 	@echo "make test    the test suite (pytest, includes 2-rank MPI tests)"
 	@echo "make figures regenerate every figure under runs/"
 	@echo "make bench   benchmark tables (benchmarks/)"
@@ -20,8 +21,16 @@ setup:
 test: setup
 	$(PY) -m pytest -q
 
-run: setup
+# The main job stays the 1-D run until the 2-D experiment reaches the paper's migrating
+# state: today it stops at t = 9.84 min (README, docs/reproduction.md Part 3).
+run: run-1d
+
+run-1d: setup
 	$(CELL) -options_file options/simplified.opts -cell_output runs/simplified.h5 -cell_plot
+
+# exit 3 with one line when the run stops early; the figures show the records up to it
+run-2d: setup
+	$(CELL) -options_file options/cell2d.opts -cell_output runs/cell2d.h5 -cell_plot
 
 figures: setup
 	$(PY) runs/make_figures.py

@@ -173,6 +173,11 @@ def _run(P, argv, rank):
     except (params.ParamError, ValueError) as e:   # bad input, or e.g. R(theta) without a zero
         return _err(str(e)) if rank == 0 else _quiet(2)
     except SimulationError as e:
+        if rank == 0 and P.plot:      # the figures of a failed run show how it got there
+            try:
+                _figures(out, png, extra, run_id)
+            except Exception as fe:   # noqa: BLE001 - the run's own error is the message
+                print(f"  (no figures: {fe})")
         return _err(str(e), 3) if rank == 0 else _quiet(3)
     except PETSc.Error as e:
         return _err(_petsc_message(e), 3) if rank == 0 else _quiet(3)
@@ -183,16 +188,22 @@ def _run(P, argv, rank):
         if P.restart:
             print(f"  continued {P.restart} from t = {sim.t0:g} min")
         if P.plot:
-            from .plots import plot_run
-            plot_run(out, png, run_id=run_id)
-            print(f"  figure: {png}")
-            if extra:                       # the 2-D run: ParaView sidecar, animation, trajectory
-                from . import plots2d
-                plots2d.write_xdmf(out, extra[0][0])
-                plots2d.animation(out, extra[1][0], run_id=run_id)
-                plots2d.trajectory(out, extra[2][0], run_id=run_id)
-                print("  " + ", ".join(p for p, _ in extra))
+            _figures(out, png, extra, run_id)
     return 0
+
+
+def _figures(out, png, extra, run_id):
+    """-cell_plot: the run's figure, and for a 2-D run the ParaView sidecar, animation and
+    trajectory (``extra``: their claimed paths)."""
+    from .plots import plot_run
+    plot_run(out, png, run_id=run_id)
+    print(f"  figure: {png}")
+    if extra:
+        from . import plots2d
+        plots2d.write_xdmf(out, extra[0][0])
+        plots2d.animation(out, extra[1][0], run_id=run_id)
+        plots2d.trajectory(out, extra[2][0], run_id=run_id)
+        print("  " + ", ".join(p for p, _ in extra))
 
 
 def _steady_commands(cmd, P, argv, rank):

@@ -70,9 +70,14 @@ def _limits(f, name, idx):
 
 
 def default_times(t):
-    """The paper's 1, 5, 10 min if the run covers them, else the end, its half and its tenth."""
+    """The paper's 1, 5, 10 min if the run covers them; 1, 5 min and the end if it ends
+    between 5 and 10 min (a run stopped early); else the end, its half and its tenth."""
     t_end = float(t[-1])
-    return (1.0, 5.0, 10.0) if t_end >= 10.0 - 1e-9 else (0.1 * t_end, 0.5 * t_end, t_end)
+    if t_end >= 10.0 - 1e-9:
+        return (1.0, 5.0, 10.0)
+    if t_end > 5.0:
+        return (1.0, 5.0, t_end)
+    return (0.1 * t_end, 0.5 * t_end, t_end)
 
 
 def plot_run(path, png, run_id=""):

@@ -105,3 +105,10 @@ def test_snapshots_animation_and_trajectory_files(tmp_path):
         with h5py.File(tmp_path / "bad.h5", "w") as f:
             f["t"] = np.zeros(0)
         plots2d.snapshots(str(tmp_path / "bad.h5"), str(tmp_path / "x.png"))
+
+
+def test_default_snapshot_times_are_the_papers_within_the_run():
+    from petsccell.plots2d import default_times
+    assert default_times([0.0, 12.0]) == (1.0, 5.0, 10.0)
+    assert default_times([0.0, 9.84]) == (1.0, 5.0, 9.84)          # a run stopped before 10 min
+    assert default_times([0.0, 2.0]) == pytest.approx((0.2, 1.0, 2.0))

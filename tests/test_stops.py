@@ -29,3 +29,16 @@ def test_dt_stop_zero_turns_the_guard_off(tmp_path):
     r = run_cli(["-cell_N", "40", "-ts_max_time", "20", "-cell_output_dt", "10", "-cell_dt_stop", "0",
                  "-cell_output", str(tmp_path / "d.h5")])
     assert r.returncode == 0, r.stdout + r.stderr
+
+
+def test_a_failed_run_with_cell_plot_still_writes_its_figure(tmp_path):
+    out = tmp_path / "c.h5"
+    r = run_cli(["-cell_N", "40", "-ts_max_time", "200", "-cell_output_dt", "1", "-cell_dt_stop", "1e3",
+                 "-cell_output", str(out), "-cell_plot"])
+    assert r.returncode == 3
+    assert len([ln for ln in r.stderr.splitlines() if ln.strip()]) == 1, r.stderr
+    png = tmp_path / "c.png"
+    assert png.exists() and "figure: " in r.stdout
+    import matplotlib.image as mpimg
+    img = mpimg.imread(png)
+    assert img.ndim == 3 and img.shape[0] > 100 and img[..., :3].std() > 0.01   # a drawn figure
