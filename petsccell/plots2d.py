@@ -170,9 +170,15 @@ def trajectory(path, png, run_id=""):
     a.set_xlabel("t [min]")
     a.set_ylabel("area/area(0) - 1")
     a = ax[1, 1]
+    floor = None
     for k, v in diag.items():
         if np.all(np.isfinite(v)) and np.max(np.abs(v)) > 0:
-            a.semilogy(t, np.abs(v) + 1e-300, label=k)
+            y = np.abs(v)
+            pos = y[y > 0]
+            floor = pos.min() if floor is None else min(floor, pos.min())
+            a.semilogy(t, np.where(y > 0, y, np.nan), label=k)     # zeros (e.g. nothing detached) left out
+    if floor is not None:
+        a.set_ylim(bottom=max(0.3 * floor, 1e-18))
     a.set_xlabel("t [min]")
     a.set_title("|diagnostics|", fontsize=9)
     if diag:
