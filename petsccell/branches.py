@@ -218,7 +218,9 @@ def draw_branch(ax, lam, val, stable, color="k", label=None):
     st = np.array([s is True for s in stable])
     s_line = np.where(st, val, np.nan)
     u = ~st
-    u_ext = u | np.r_[u[1:], False] | np.r_[False, u[:-1]]          # join the segments
+    nxt = np.concatenate((u, [False]))            # nxt[i + 1] = u[i + 1], nxt[n] = False
+    prv = np.concatenate(([False], u))            # prv[i] = u[i - 1], prv[0] = False
+    u_ext = u | nxt[1:] | prv[:u.size]            # join the segments
     u_line = np.where(u_ext, val, np.nan)
     ax.plot(lam, s_line, "-", color=color, label=label)
     ax.plot(lam, u_line, "--", color=color, alpha=0.55, label=(label + " (unstable)") if label else None)

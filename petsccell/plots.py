@@ -28,10 +28,38 @@ def run_summary(path):
         return {"run_id": rid, "n": n}
 
 
+def headline_name(f):
+    """The name of the headline observable of the model of an open run file (the model from
+    the file's parameters; the registry declares its headline)."""
+    from .models import MODELS
+    name = f.attrs.get("param:model", "")
+    name = name.decode() if isinstance(name, bytes) else str(name)
+    if not name and "signature" in f.attrs:
+        import json
+        name = json.loads(f.attrs["signature"]).get("model", "")
+    cls = MODELS.get(name or "simplified")
+    if cls is None:
+        from .files import OutputError
+        raise OutputError(f"run file of an unknown model '{name}' (one of {', '.join(MODELS)})")
+    return cls.headline
+
+
+def headline_series(f):
+    """(name, records) of the headline observable of an open run file: /observables/<name>,
+    else (files of earlier versions) /globals/<name> or the root alias /<name>."""
+    head = headline_name(f)
+    for key in ("observables/" + head, "globals/" + head, head):
+        if key in f:
+            return head, np.asarray(f[key][:])
+    from .files import OutputError
+    raise OutputError(f"run file has no records of the headline observable '{head}'")
+
+
 def _load(path, index=-1):
     from .files import open_run
     with open_run(path) as f:
-        d = {"t": f["t"][:], "v_b": f["v_b"][:], "x": f["x"][:], "x_faces": f["x_faces"][:],
+        head, series = headline_series(f)
+        d = {"t": f["t"][:], "head": series, "headline": head, "x": f["x"][:], "x_faces": f["x_faces"][:],
              "fields": {k: f["fields"][k][index] for k in f["fields"]},
              "F": f["force/F"][index] if "force/F" in f else None,
              "tips": {k: f["tips"][k][:] for k in f["tips"]} if "tips" in f else {},
@@ -53,7 +81,7 @@ def plot_run(path, png, index=-1, run_id=""):
 
     d = _load(path, index)
     fl, x, xf = d["fields"], d["x"], d["x_faces"]
-    vb = d["v_b"][index]
+    vb = d["head"][index]                          # the 1-D headline: v_b, the frame velocity
     vc = d["kappa"] * fl["v"] + vb                 # cortical velocity on the faces
     fig, ax = plt.subplots(2, 2, figsize=(11, 7.5))
 
@@ -73,7 +101,7 @@ def plot_run(path, png, index=-1, run_id=""):
     h1, l1 = a.get_legend_handles_labels()
     h2, l2 = b.get_legend_handles_labels()
     a.legend(h1 + h2, l1 + l2, fontsize=7, loc="upper center")
-    a.set_title(f"(a) profiles at t = {d['t_index']:.4g} min, v_b = {vb:+.4g} um/min", fontsize=9)
+    a.set_title(f"(a) profiles at t = {d['t_index']:.4g} min, {d['headline']} = {vb:+.4g} um/min", fontsize=9)
 
     a = ax[0, 1]
     for k in ("c_sa", "c_s", "c_f", "c_a"):
@@ -86,7 +114,7 @@ def plot_run(path, png, index=-1, run_id=""):
     a.set_title("(b) integrin states", fontsize=9)
 
     a = ax[1, 0]
-    a.plot(d["t"], d["v_b"], "k-", label="v_b")
+    a.plot(d["t"], d["head"], "k-", label=d["headline"])
     for side, st in (("left", "b-"), ("right", "r-")):
         k = f"V_{side}"
         if k in d["tips"]:
@@ -120,6 +148,7 @@ def plot_run(path, png, index=-1, run_id=""):
 
 
 def vb_series(path):
+    """(t, headline records) of a run file (1-D: v_b)."""
     from .files import open_run
     with open_run(path) as f:
-        return np.asarray(f["t"][:]), np.asarray(f["v_b"][:])
+        return np.asarray(f["t"][:]), headline_series(f)[1]

@@ -338,7 +338,8 @@ def run(P, solver, comm=None, log=None):
     """Run ``P`` (a parameter set) with ``-cell_solver solver`` (every KSP of the run:
     consistent initialization and time steps); returns (simulation, facts): the
     configuration used, the TS's KSP/PC types (factor package, splits and their PC
-    types), steps, Newton and linear iterations of the TS, headline records (rank 0)."""
+    types), steps, Newton and linear iterations of the TS, the name of the model's headline
+    observable ('headline') and its records ('head', rank 0)."""
     from . import params
     from .run import Simulation
 
@@ -351,7 +352,8 @@ def run(P, solver, comm=None, log=None):
         out = {"solver": solver, "used": resolve(solver, comm.getSize()), "ksp": ksp.getType(),
                "pc": pc.getType(), "ranks": comm.getSize(), "steps": int(stats["steps"]),
                "newton_its": int(stats["newton_its"]), "linear_its": int(stats["linear_its"]),
-               "wall_time": float(stats["wall_time"]), "v_b": [float(v) for _, v in sim.records]}
+               "wall_time": float(stats["wall_time"]), "headline": sim.model.model.headline,
+               "head": [float(v) for _, v in sim.records]}
         if pc.getType() == "lu":
             out["package"] = pc.getFactorSolverType()
         if pc.getType() == "fieldsplit":
@@ -365,7 +367,8 @@ def run(P, solver, comm=None, log=None):
 
 def main(argv=None):
     """python -m petsccell.solvers OPTIONS_FILE [NAME ...] [-cell_... value ...]: one line per
-    configuration (default: all) with Newton and linear iterations of the run (rank 0)."""
+    configuration (default: all) with Newton and linear iterations of the run and the final
+    value of the model's headline observable ('headline', 'head_final'; rank 0)."""
     import json
     import sys
 
@@ -403,9 +406,9 @@ def main(argv=None):
                                   "failed": msg[-1] if msg else type(e).__name__}), flush=True)
             continue
         if comm.getRank() == 0:
-            r["v_b_final"] = r["v_b"][-1] if r["v_b"] else float("nan")
+            r["head_final"] = r["head"][-1] if r["head"] else float("nan")
             r["linear_per_newton"] = r["linear_its"] / max(r["newton_its"], 1)
-            del r["v_b"]
+            del r["head"]
             print(json.dumps(r), flush=True)
     return 0
 

@@ -641,7 +641,11 @@ def point_row(q, name, indicators=()):
     return [q.lam, q.value, q.stable, e.real, e.imag, int(q.fold)] + [q.indicators.get(k, np.nan) for k in indicators]
 
 
-def write_points(path, pts, name, indicators=(), head="v_b"):
+def write_points(path, pts, name, indicators=(), head=None):
+    """The CSV of branch points; the second column is the model's headline observable
+    (its name from the points unless ``head`` is given)."""
+    if head is None:
+        head = pts[0].headline if pts else "headline"
     write_csv(path, [name, head, "stable", "eig_re", "eig_im", "fold", *indicators],
               [point_row(q, name, indicators) for q in pts])
 
@@ -745,7 +749,7 @@ def series_indicators(t, v):
     d = np.diff(v)
     s = np.sign(np.where(np.abs(d) > 1e-4 * vmax, d, 0.0))
     s = s[s != 0]
-    n_ext = int(np.sum(s[1:] != s[:-1]))
+    n_ext = int(np.count_nonzero(np.diff(s)))          # sign changes between successive slopes
     i = np.searchsorted(t, 0.75 * t[-1])
     late = float(np.max(np.abs(v[i:] - v[-1])) / max(abs(v[-1]), 1e-300)) if abs(v[-1]) > 1e-9 else float("nan")
     far = np.flatnonzero(np.abs(v - v[-1]) > 0.01 * max(abs(v[-1]), 1e-3 * vmax))

@@ -97,7 +97,8 @@ def test_splits_from_the_declarations():
 @pytest.mark.parametrize("solver", CONFIGS)
 def test_one_rank_matches_lu(solver, ref):
     r = run_case(solver, PETSc.COMM_SELF)
-    assert close(r["v_b"], ref["v_b"]), (r["v_b"][-1], ref["v_b"][-1])
+    assert close(r["head"], ref["head"]), (r["head"][-1], ref["head"][-1])
+    assert r["headline"] == "v_b"                 # the simplified model's headline observable
     if solver in ("direct", "redundant"):
         assert (r["ksp"], r["pc"], r["linear_its"]) == ("preonly", "lu", r["newton_its"])
     else:
@@ -120,7 +121,7 @@ def test_user_options_win(ref):
         opts.delValue("pc_type")
         opts.delValue("ksp_type")
     assert (r["ksp"], r["pc"]) == ("preonly", "lu") and leaked == []
-    assert close(r["v_b"], ref["v_b"])
+    assert close(r["head"], ref["head"])
 
 
 def test_sub_solver_option_of_the_user_is_kept():
@@ -177,7 +178,7 @@ def test_two_ranks_match_one_rank_lu(ref):
     assert set(res) == {"auto", *CONFIGS}
     for name, r in res.items():
         assert r["ranks"] == 2
-        assert close(r["v_b"], ref["v_b"]), (name, r["v_b"][-1], ref["v_b"][-1])
+        assert close(r["head"], ref["head"]), (name, r["head"][-1], ref["head"][-1])
     d = res["auto"]
     assert (d["used"], d["ksp"], d["pc"], d["package"]) == ("direct", "preonly", "lu", "mumps")
     assert res["redundant"]["pc"] == "redundant"
