@@ -117,7 +117,10 @@ def schur_blocks(kinds):
 # --------------------------------------------------------------- expansion ----
 def _direct_opts(size, pkg):
     if size == 1:
-        return {"ksp_type": "preonly", "pc_type": "lu"}
+        # PETSc's LU does not pivot: rows with a zero diagonal (the constraint rows of the
+        # globals, the multipliers) are swapped with rows that have a nonzero there first,
+        # else the factorization can meet a zero pivot depending on the fill-reducing order
+        return {"ksp_type": "preonly", "pc_type": "lu", "pc_factor_nonzeros_along_diagonal": "1e-10"}
     if pkg:
         return {"ksp_type": "preonly", "pc_type": "lu", "pc_factor_mat_solver_type": pkg}
     return {"ksp_type": "preonly", "pc_type": "redundant"}
@@ -149,7 +152,7 @@ def expand(name, kinds, size, rtol=1e-8, pkg="?"):
     it = {"ksp_rtol": f"{rtol:g}", "ksp_atol": "1e-50", "ksp_gmres_restart": "100", "ksp_max_it": "500"}
     if name == "bjacobi":
         return ({"ksp_type": "gmres", **it, "pc_type": "bjacobi", "sub_ksp_type": "preonly",
-                 "sub_pc_type": "lu"}, [])
+                 "sub_pc_type": "lu", "sub_pc_factor_nonzeros_along_diagonal": "1e-10"}, [])
     opts = {"ksp_type": "fgmres", **it, "pc_type": "fieldsplit"}
     if name in ("fieldsplit_additive", "fieldsplit_multiplicative", "fieldsplit_symmetric"):
         opts["pc_fieldsplit_type"] = {"fieldsplit_symmetric": "symmetric_multiplicative"}.get(

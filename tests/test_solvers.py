@@ -64,7 +64,10 @@ def test_bad_solver_name_is_one_line_exit_2(tmp_path):
 
 def test_default_by_ranks_and_build():
     kinds = {"actin": "differential", "flow": "algebraic"}
-    assert solvers.expand("auto", kinds, 1, pkg="mumps")[0] == {"ksp_type": "preonly", "pc_type": "lu"}
+    o1 = solvers.expand("auto", kinds, 1, pkg="mumps")[0]
+    assert (o1["ksp_type"], o1["pc_type"]) == ("preonly", "lu") and "pc_factor_mat_solver_type" not in o1
+    # PETSc's LU does not pivot: zero diagonals (constraint rows) are swapped out first
+    assert float(o1["pc_factor_nonzeros_along_diagonal"]) > 0
     o2, _ = solvers.expand("direct", kinds, 2, pkg="mumps")
     assert (o2["pc_type"], o2["pc_factor_mat_solver_type"]) == ("lu", "mumps")
     assert solvers.expand("direct", kinds, 2, pkg=None)[0]["pc_type"] == "redundant"
