@@ -178,6 +178,10 @@ class Cell2D(Model):
     # Gauss-Seidel over the field groups, LU of the flow block (MUMPS on several ranks),
     # ILU elsewhere (docs/solvers.md)
     solver_hint = "fieldsplit_symmetric"
+    # Newton in the time steps to 1e-6 of the step's initial residual: 32 x 64, 4 model
+    # minutes: 79 instead of 127 Newton iterations (10.8 s instead of 17.1 s) with V equal to
+    # 2e-8 relative (1e-4: 46 iterations but V off by 4e-4); the 1-D models keep 1e-10
+    snes_rtol = 1e-6
 
     def __init__(self, P):
         P = self.physical(P)

@@ -21,6 +21,7 @@ class Model:
     OBSERVABLES: tuple = ()
     headline = ""
     solver_hint = None      # the -cell_solver configuration 'auto' means for this model (solvers.py)
+    snes_rtol = 1e-10       # default relative tolerance of the time steps' Newton iterations (-snes_rtol wins)
 
     def __init__(self, P):
         # the layers a model may read: physics, grid, numerics (params.Params.for_model)

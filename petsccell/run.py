@@ -169,7 +169,7 @@ class Simulation:
             _default_option(self.prefix, k, v)
         snes = ts.getSNES()
         snes.setType(PETSc.SNES.Type.NEWTONLS)
-        snes.setTolerances(rtol=1e-10, atol=1e-10, stol=1e-14, max_it=30)
+        snes.setTolerances(rtol=m.model.snes_rtol, atol=1e-10, stol=1e-14, max_it=30)
         solvers.direct(snes.getKSP(), m)
         if P.jac == "fd":
             snes.setUseFD(False)
