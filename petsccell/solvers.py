@@ -117,10 +117,14 @@ def schur_blocks(kinds):
 # --------------------------------------------------------------- expansion ----
 def _direct_opts(size, pkg):
     if size == 1:
-        # PETSc's LU does not pivot: rows with a zero diagonal (the constraint rows of the
-        # globals, the multipliers) are swapped with rows that have a nonzero there first,
-        # else the factorization can meet a zero pivot depending on the fill-reducing order
-        return {"ksp_type": "preonly", "pc_type": "lu", "pc_factor_nonzeros_along_diagonal": "1e-10"}
+        # PETSc's LU does not pivot: zero diagonals (the constraint rows of the globals, the
+        # multipliers) are swapped out first.  Ordering: quotient minimum degree.  Nested
+        # dissection (PETSc's default) is at the mercy of the dense rows and columns of the
+        # globals: 1-D simplified model, N = 400, 50 min: 1.2e11 LU flops with nd against
+        # 6.0e7 with qmd and 9.3e7 with the natural (banded) order, after a harmless growth
+        # of the pattern; cell2d 32 x 64 flow block, 4 min: 12.0 s -> 8.5 s
+        return {"ksp_type": "preonly", "pc_type": "lu", "pc_factor_mat_ordering_type": "qmd",
+                "pc_factor_nonzeros_along_diagonal": "1e-10"}
     if pkg:
         return {"ksp_type": "preonly", "pc_type": "lu", "pc_factor_mat_solver_type": pkg}
     return {"ksp_type": "preonly", "pc_type": "redundant"}
@@ -152,7 +156,8 @@ def expand(name, kinds, size, rtol=1e-8, pkg="?"):
     it = {"ksp_rtol": f"{rtol:g}", "ksp_atol": "1e-50", "ksp_gmres_restart": "100", "ksp_max_it": "500"}
     if name == "bjacobi":
         return ({"ksp_type": "gmres", **it, "pc_type": "bjacobi", "sub_ksp_type": "preonly",
-                 "sub_pc_type": "lu", "sub_pc_factor_nonzeros_along_diagonal": "1e-10"}, [])
+                 "sub_pc_type": "lu", "sub_pc_factor_mat_ordering_type": "qmd",
+                 "sub_pc_factor_nonzeros_along_diagonal": "1e-10"}, [])
     opts = {"ksp_type": "fgmres", **it, "pc_type": "fieldsplit"}
     if name in ("fieldsplit_additive", "fieldsplit_multiplicative", "fieldsplit_symmetric"):
         opts["pc_fieldsplit_type"] = {"fieldsplit_symmetric": "symmetric_multiplicative"}.get(
