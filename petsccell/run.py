@@ -123,6 +123,8 @@ def _default_option(prefix, name, value):
     opts = PETSc.Options(prefix)
     if not opts.hasName(name):
         opts.setValue(name, value)
+        return True
+    return False
 
 
 class Simulation:
@@ -165,16 +167,18 @@ class Simulation:
         ts.setTimeStep(1e-3)
         ts.setMaxSNESFailures(200)
         ts.setMaxStepRejections(-1)
-        for k, v in SOLVER_DEFAULTS.items():
-            _default_option(self.prefix, k, v)
+        mine = [k for k, v in SOLVER_DEFAULTS.items() if _default_option(self.prefix, k, v)]
         snes = ts.getSNES()
         snes.setType(PETSc.SNES.Type.NEWTONLS)
         snes.setTolerances(rtol=m.model.snes_rtol, atol=1e-10, stol=1e-14, max_it=30)
         solvers.direct(snes.getKSP(), m)
         if P.jac == "fd":
             snes.setUseFD(False)
-            _default_option(self.prefix, "snes_fd_color", "")
+            if _default_option(self.prefix, "snes_fd_color", ""):
+                mine.append("snes_fd_color")
         ts.setFromOptions()
+        for k in mine:            # read now; out of the database again (a later run, in this
+            PETSc.Options(self.prefix).delValue(k)   # process, must not take them as the user's)
         atol, rtol = ts.getTolerances()
         if np.isscalar(atol):
             av = m.scale_vector(m.createGlobalVec())

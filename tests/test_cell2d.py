@@ -571,6 +571,9 @@ def _mpi_main(name):
     elif name == "run":
         P = params.build({"model": "cell2d", "Nr": 8, "Nphi": 16, "noise_amp": 0.05, "perturb_sym": 0.2,
                           "t_final": 0.5, "progress": 0.0, "seed": 7})
+        # Newton to 1e-10 (the model's default is 1e-6): the comparison is of the domain
+        # decomposition, not of where two inexact Newton iterations happen to stop
+        PETSc.Options().setValue("snes_rtol", "1e-10")
         s = Simulation(P, comm=comm, log=lambda *a, **k: None)
         st = s.run()
         o = s.model.observables(s.X)
