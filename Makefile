@@ -18,8 +18,10 @@ help:
 setup:
 	@bash .ci/bootstrap.sh
 
+# two pytest workers (pytest-xdist): most tests wait on subprocesses and mpiexec; 281 tests
+# in 120 s instead of 188 s on 2 cores (2026-12-16)
 test: setup
-	$(PY) -m pytest -q
+	$(PY) -m pytest -q -n 2
 
 # The main job stays the 1-D run until the 2-D experiment reaches the paper's migrating
 # state: today it stops at t = 9.84 min (README, docs/reproduction.md Part 3).

@@ -26,7 +26,7 @@ PY=${PYTHON:-python3}
 PETSC_V=3.26.1
 PETSC4PY_V=3.26.1
 PINS_BUILD="numpy==2.4.6 cython==3.3.2 setuptools==84.2.1 wheel patchelf==0.19.3.0"
-PINS_RUN="mpi4py==4.1.2 h5py==3.16.0 pytest==9.2.0 matplotlib==3.11.2"
+PINS_RUN="mpi4py==4.1.2 h5py==3.16.0 pytest==9.2.0 pytest-xdist==3.9.0 matplotlib==3.11.2"
 
 # ---- the PETSc configuration ---------------------------------------------------------
 LIB=/usr/lib/x86_64-linux-gnu
