@@ -37,6 +37,14 @@ Uses the public API only (params.from_options_file, run.Simulation, its stats).
 """
 from __future__ import annotations
 
+import os as _os
+
+# one BLAS thread before numpy loads (petsccell's own default, which comes too late once
+# numpy is imported first): the times are CPU seconds of one process, and OpenBLAS's
+# spinning threads made the CPU time of N = 1600 five times its wall time
+for _v in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS"):
+    _os.environ.setdefault(_v, "1")
+
 import argparse
 import os
 import tempfile

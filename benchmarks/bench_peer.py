@@ -49,6 +49,14 @@ than the peer at every N.  Writes benchmarks/bench_peer.csv.
 """
 from __future__ import annotations
 
+import os as _os
+
+# one BLAS thread before numpy loads (petsccell's own default, which comes too late once
+# numpy is imported first): the times are CPU seconds of one process, and OpenBLAS's
+# spinning threads made the CPU time of N = 1600 five times its wall time
+for _v in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS"):
+    _os.environ.setdefault(_v, "1")
+
 import argparse
 import math
 import os
