@@ -115,15 +115,14 @@ def schur_blocks(kinds):
 
 
 # --------------------------------------------------------------- expansion ----
-def _direct_opts(size, pkg):
+def _direct_opts(size, pkg, ordering="qmd"):
     if size == 1:
         # PETSc's LU does not pivot: zero diagonals (the constraint rows of the globals, the
-        # multipliers) are swapped out first.  Ordering: quotient minimum degree.  Nested
-        # dissection (PETSc's default) is at the mercy of the dense rows and columns of the
-        # globals: 1-D simplified model, N = 400, 50 min: 1.2e11 LU flops with nd against
-        # 6.0e7 with qmd and 9.3e7 with the natural (banded) order, after a harmless growth
-        # of the pattern; cell2d 32 x 64 flow block, 4 min: 12.0 s -> 8.5 s
-        return {"ksp_type": "preonly", "pc_type": "lu", "pc_factor_mat_ordering_type": "qmd",
+        # multipliers) are swapped out first.  Ordering (``ordering``, by the grid: see
+        # ordering_for): nested dissection, PETSc's default, is at the mercy of the dense
+        # rows and columns of the globals (1-D simplified model, N = 400, 50 min: 1.2e11 LU
+        # flops against 9.3e7 in the natural order, once the pattern had grown by blocks)
+        return {"ksp_type": "preonly", "pc_type": "lu", "pc_factor_mat_ordering_type": ordering,
                 "pc_factor_nonzeros_along_diagonal": "1e-10"}
     if pkg:
         return {"ksp_type": "preonly", "pc_type": "lu", "pc_factor_mat_solver_type": pkg}
@@ -142,7 +141,16 @@ def _transport_opts(size, amg_pc=None):
     return {"ksp_type": "preonly", "pc_type": "asm", "pc_asm_overlap": "1", "sub_pc_type": "ilu"}
 
 
-def expand(name, kinds, size, rtol=1e-8, pkg="?"):
+def ordering_for(dim):
+    """The fill-reducing order of PETSc's LU on a grid of dimension ``dim``: 1-D, the
+    natural order (points in order, the globals last: a band with a border, no fill outside
+    it; qmd took 15 s for the consistent initial state at N = 1600, natural 0.1 s); 2-D,
+    quotient minimum degree (cell2d's flow block, 32 x 64, 4 model minutes: 12.0 s with nd,
+    8.5 s with qmd)."""
+    return "natural" if dim == 1 else "qmd"
+
+
+def expand(name, kinds, size, rtol=1e-8, pkg="?", ordering="qmd"):
     """The PETSc options (relative to the KSP's prefix) and the splits (split name ->
     list of field groups) of configuration ``name`` on ``size`` ranks, for field groups
     ``kinds`` (``group_kinds``).  ``pkg``: the parallel direct package ('?' = this build's)."""
@@ -150,13 +158,13 @@ def expand(name, kinds, size, rtol=1e-8, pkg="?"):
         pkg = parallel_direct()
     name = resolve(name, size, pkg)
     if name == "direct":
-        return _direct_opts(size, pkg), []
+        return _direct_opts(size, pkg, ordering), []
     if name == "redundant":
         return ({"ksp_type": "preonly", "pc_type": "lu" if size == 1 else "redundant"}, [])
     it = {"ksp_rtol": f"{rtol:g}", "ksp_atol": "1e-50", "ksp_gmres_restart": "100", "ksp_max_it": "500"}
     if name == "bjacobi":
         return ({"ksp_type": "gmres", **it, "pc_type": "bjacobi", "sub_ksp_type": "preonly",
-                 "sub_pc_type": "lu", "sub_pc_factor_mat_ordering_type": "qmd",
+                 "sub_pc_type": "lu", "sub_pc_factor_mat_ordering_type": ordering,
                  "sub_pc_factor_nonzeros_along_diagonal": "1e-10"}, [])
     opts = {"ksp_type": "fgmres", **it, "pc_type": "fieldsplit"}
     if name in ("fieldsplit_additive", "fieldsplit_multiplicative", "fieldsplit_symmetric"):
@@ -168,7 +176,7 @@ def expand(name, kinds, size, rtol=1e-8, pkg="?"):
                              f"only (zero diagonal block); use -cell_solver fieldsplit_schur")
         splits = [(g, [g]) for g in kinds]
         for g, k in kinds.items():
-            sub = _direct_opts(size, pkg) if k == "algebraic" else _transport_opts(size)
+            sub = _direct_opts(size, pkg, ordering) if k == "algebraic" else _transport_opts(size)
             opts.update({f"fieldsplit_{g}_{key}": v for key, v in sub.items()})
         return opts, splits
     if name in ("fieldsplit_schur", "fieldsplit_schur_amg"):
@@ -179,7 +187,7 @@ def expand(name, kinds, size, rtol=1e-8, pkg="?"):
         opts.update({f"fieldsplit_transport_{k}": v for k, v in tr.items()})
         # the Schur complement S = A11 - A10 A00^-1 A01 (applied with the transport solve
         # above), preconditioned by a direct solve of A11 - A10 diag(A00)^-1 A01
-        sc = _direct_opts(size, pkg)
+        sc = _direct_opts(size, pkg, ordering)
         opts.update({"fieldsplit_constraint_ksp_type": "gmres", "fieldsplit_constraint_ksp_rtol": "1e-2",
                      "fieldsplit_constraint_ksp_max_it": "50",
                      **{f"fieldsplit_constraint_{k}": v for k, v in sc.items() if k != "ksp_type"}})
@@ -268,7 +276,8 @@ def configure(ksp, dae=None, solver=None, role="ts"):
     needs_fields = name.startswith("fieldsplit")
     kinds = group_kinds(*declarations(dae)) if needs_fields else {}
     rtol = RTOL_SYMMETRIC_TS if (name == "fieldsplit_symmetric" and role == "ts") else RTOL[role]
-    opts, splits = expand(name, kinds, size, rtol=rtol)
+    layout = getattr(dae, "layout", None)
+    opts, splits = expand(name, kinds, size, rtol=rtol, ordering=ordering_for(getattr(layout, "dim", 1)))
     pc = ksp.getPC()
     _top_level(ksp, pc, opts)
     prefix = ksp.getOptionsPrefix() or ""
