@@ -340,7 +340,8 @@ def main(argv=None):
                              "the peer does not discretize like petsccell")
         out = {}
         for code, run, ref in (("scipy", lambda r: run_peer(P, r), ref_s["final_vb"]),
-                               ("petsccell", lambda r: run_cell(N, r), ref_c["final_vb"])):
+                               ("petsccell", lambda r: run_cell(N, r), ref_c["final_vb"]),
+                               ("petsccell_bdf4", lambda r: run_cell(N, r, order=4), ref_c["final_vb"])):
             log(f"  N = {N}: {code} ladder")
             i, res = cheapest(run, ref, log)
             if i is None:
@@ -351,13 +352,16 @@ def main(argv=None):
             for j, r in sorted(res.items()):
                 csv_rows.append({"N": N, "code": code, "rtol": LADDER[j], "chosen": j == i,
                                  **{k: v for k, v in r.items() if np.isscalar(v)}})
-        (rs, bs, _), (rc, bc, _) = out["scipy"], out["petsccell"]
+        (rs, bs, _), (rc, bc, _), (r4, b4, _) = out["scipy"], out["petsccell"], out["petsccell_bdf4"]
         ratio = bs["cpu_time"] / bc["cpu_time"]
+        ratio4 = bs["cpu_time"] / b4["cpu_time"]
         rows.append([N, f"{rs:g}", f"{bs['err']:.1e}", f"{bs['cpu_time']:.2f}", f"{rc:g}", f"{bc['err']:.1e}",
                      f"{bc['cpu_time']:.2f}", f"**{ratio:.2f}** ({study.verdict(ratio, TARGET, le=False)})",
                      f"{bs['wall_time'] / bc['wall_time']:.2f}", f"{ref_s['final_vb']:+.8e}", f"{agree:.0e}",
                      f"{bs['nfev']}/{bs['njev']}/{bs['nlu']} (b = {bs['band']})",
-                     f"{bc['steps']}/{bc['newton_its']}/{bc['residual_evals']}"])
+                     f"{bc['steps']}/{bc['newton_its']}/{bc['residual_evals']}",
+                     f"{r4:g} / {b4['err']:.1e} / {b4['cpu_time']:.2f} s / {b4['steps']} steps",
+                     f"**{ratio4:.2f}** ({study.verdict(ratio4, TARGET, le=False)})"])
         csv_rows.append({"N": N, "code": "reference", "rtol": ref_tol, "scipy_ref_vb": ref_s["final_vb"],
                          "petsccell_ref_vb": ref_c["final_vb"], "agree": agree,
                          "scipy_ref_cpu": ref_s["cpu_time"], "petsccell_ref_cpu": ref_c["cpu_time"]})
@@ -367,12 +371,15 @@ def main(argv=None):
     print(study.md_table(["N", "scipy rtol", "scipy error", "scipy CPU [s]", "petsccell -ts_rtol", "petsccell error",
                        "petsccell CPU [s]", "petsccell speed-up t_scipy/t_petsccell (target >= 2)", "same, wall clock",
                        "v_b(1500 min) reference [um/min]", "references agree", "scipy nfev/njev/nlu",
-                       "petsccell steps/Newton/residuals"], rows))
+                       "petsccell steps/Newton/residuals",
+                       "petsccell -ts_bdf_order 4: rtol / error / CPU / steps", "speed-up with BDF4 (target >= 2)"],
+                      rows))
     print(f"\nEach code at its cheapest ladder setting reaching {ACC:g} relative against its own tight reference "
           f"(scipy rtol {ref_tol:g}; petsccell -ts_rtol/-ts_atol {ref_tol:g} -ts_bdf_order 4); CPU seconds of "
           f"this process for the whole solve with records every {DT_OUT:g} min, best of {repeat}; 'references "
           f"agree': |v_b,ref(scipy) - v_b,ref(petsccell)|/|v_b,ref|.  v_b at 1500 min is a value at a time "
-          f"(not a steady state).  The scipy time includes the v_b of each record (one flow solve each).\n")
+          f"(not a steady state).  The scipy time includes the v_b of each record (one flow solve each).  "
+          f"The last two columns: petsccell with -ts_bdf_order 4 (not its default) on the same ladder.\n")
     csv = os.path.join(HERE, "bench_peer.csv")
     study.write_rows(csv, csv_rows)
     print(f"CSV: {os.path.relpath(csv, study.ROOT)} (every ladder run).  Total benchmark wall time "
