@@ -81,3 +81,21 @@ def figure_check(png, shape, run_id=None):
         assert q.mean() > 0.003, "an empty quarter: a panel is missing"
     if run_id is not None:
         assert files.png_text(png).get(files.RUN_ID_KEY) == run_id
+
+
+def layout_and_array_residuals(dae, f, g, fd, gd, t=0.3):
+    """The model's residual at (f, g) with time derivatives (fd, gd), once on the DMDA layout
+    (scattered, evaluated, gathered on rank 0; collective) and once over whole arrays
+    (``layout.ArrayState``).  Returns (X, Xd, gathered, rows, grows, names): X and Xd the
+    state vectors, ``gathered`` = (fields, globals) of F on rank 0 (None elsewhere)."""
+    from petsccell.layout import ArrayState
+    m = dae.model
+    X, Xd, F = dae.createGlobalVec(), dae.createGlobalVec(), dae.createGlobalVec()
+    dae.scatter(f, g, X)
+    dae.scatter(fd, gd, Xd)
+    dae.eval_residual(t, X, Xd, F)
+    got = dae.gather(F)
+    F.destroy()
+    names = [fl.name for fl in m.FIELDS]
+    rows, grows = m.residual(t, ArrayState(m.grid(), names, f, g), ArrayState(m.grid(), names, fd, gd))
+    return X, Xd, got, rows, grows, names

@@ -49,15 +49,8 @@ def toy2d():
     dae = DAE(m, COMM)
     f, fd, g, gd = random_fields(m.shape, seed=4)
     # residual on the DMDA layout == residual over whole arrays (natural order)
-    X, Xd, F = dae.createGlobalVec(), dae.createGlobalVec(), dae.createGlobalVec()
-    dae.scatter(f, g, X)
-    dae.scatter(fd, gd, Xd)
-    dae.eval_residual(0.3, X, Xd, F)
-    got = dae.gather(F)
-    names = [fl.name for fl in m.FIELDS]
-    U = ArrayState(m.grid(), names, f, g)
-    Ud = ArrayState(m.grid(), names, fd, gd)
-    rows, grows = m.residual(0.3, U, Ud)
+    from helpers import layout_and_array_residuals
+    X, Xd, got, rows, grows, names = layout_and_array_residuals(dae, f, g, fd, gd)
     back = dae.gather(X)                                 # (collective)
     if RANK == 0:
         fr, gr = got

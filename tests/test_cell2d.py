@@ -519,7 +519,6 @@ def _mpi_main(name):
     petsc4py.init([sys.argv[0]])
     from petsc4py import PETSc
 
-    from petsccell.layout import ArrayState
     from petsccell.models import make
     from petsccell.run import Simulation
     comm = PETSc.COMM_WORLD
@@ -532,13 +531,8 @@ def _mpi_main(name):
         x = random_cell_state(m, A, np.random.default_rng(0))
         f, g = A.unpack(x)
         fd, gd = A.unpack(0.01 * np.random.default_rng(1).normal(size=A.n))
-        X, Xd, F = dae.createGlobalVec(), dae.createGlobalVec(), dae.createGlobalVec()
-        dae.scatter(f, g, X)
-        dae.scatter(fd, gd, Xd)
-        dae.eval_residual(0.3, X, Xd, F)
-        got = dae.gather(F)
-        names = [fl.name for fl in m.FIELDS]
-        rows, grows = m.residual(0.3, ArrayState(m.grid(), names, f, g), ArrayState(m.grid(), names, fd, gd))
+        from helpers import layout_and_array_residuals
+        X, Xd, got, rows, grows, names = layout_and_array_residuals(dae, f, g, fd, gd)
         # the assembled Jacobian (DMDA order) = the whole-array Dual Jacobian (natural order)
         from petsccell.dae import _dense_on_zero
         J = dae.matrix().duplicate(copy=False)

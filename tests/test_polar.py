@@ -222,6 +222,17 @@ def l2(pg, S, e):
     return float(np.sqrt(np.sum(w * e * e) / w.sum()))
 
 
+def star_grids():
+    """For each grid of GRIDS: the polar grid on the star, its S, the cell centres (x, y) and
+    the edge points (xb, yb)."""
+    for Nr, Nphi in GRIDS:
+        pg = PolarGrid(Nr, Nphi)
+        S = pg.S_of_R(star)
+        x, y = pg.centres(S)
+        xb, yb = edge_xy(pg, S)
+        yield pg, S, x, y, xb, yb
+
+
 def test_poisson_variable_coefficient_mms():
     """div(k grad c) = f with Dirichlet data on the star: second-order solution error (max
     and L2) although the truncation error at the pole row is O(1) (the map is singular
@@ -234,12 +245,7 @@ def test_poisson_variable_coefficient_mms():
         cx, cy = -0.3 * np.sin(0.3 * x + 0.3) * np.exp(0.2 * y), 0.2 * c
         return k_ex(x, y) * (-0.05) * c + 0.04 * x * cx + 0.05 * cy
     emax, el2 = [], []
-    for Nr, Nphi in GRIDS:
-        pg = PolarGrid(Nr, Nphi)
-        S = pg.S_of_R(star)
-        x, y = pg.centres(S)
-        xb, yb = edge_xy(pg, S)
-
+    for pg, S, x, y, xb, yb in star_grids():
         def res(st, U):
             cb, kb = by_column(c_ex(xb, yb), U), by_column(k_ex(xb, yb), U)
             return {"c": st.diffusion(st.field("c"), k=st.field("k"), cb=cb, kb=kb) - st.area() * src(x, y)}
@@ -276,11 +282,7 @@ def test_stokes_mms(sym):
         _, yxm, yym = stress(x, y - h)
         return (xxp - xxm + yxp - yxm) / (2 * h), (xyp - xym + yyp - yym) / (2 * h)
     emax, el2 = [], []
-    for Nr, Nphi in GRIDS:
-        pg = PolarGrid(Nr, Nphi)
-        S = pg.S_of_R(star)
-        x, y = pg.centres(S)
-        xb, yb = edge_xy(pg, S)
+    for pg, S, x, y, xb, yb in star_grids():
         sxx, sxy, syy = stress(xb, yb)
         N = pg.edge_normals(S)
         fx, fy = divstress(x, y)
