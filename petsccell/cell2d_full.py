@@ -71,8 +71,10 @@ class Cell2DFull(Cell2D):
     BLOCKS = (actin, integrins, myosin, EDGE_FULL)
     PARAMS = (stress.PARAMS + ("varphi", "R_cell", "Nr", "Nphi", "theta_floor", "frame_relax", "starshape_min",
                                "noise_amp", "noise_dt", "noise_n", "noise_m", "seed", "perturb_sym", "upwind_eps",
-                               "l_m"))
-    READINGS = ("rate_sym", "noise2d", "tip2d", "myosin2d")
+                               "l_m", "edge_drag", "pulse_rate", "pulse_start", "pulse_duration", "pulse_x0",
+                               "pulse_poly"))
+    READINGS = ("rate_sym", "noise2d", "tip2d", "myosin2d", "psi_edge2d", "integrin_init2d")
+    PANELS = ("theta", "c_sa", "myosin/m_b")
     CONSERVED = (Conserved("myosin", ("Sm_f", "Sm_b"), "Sm_f", "uM um^2"),)
     CONTENTS = myosin.CONTENTS
 
@@ -139,8 +141,46 @@ class Cell2DFull(Cell2D):
     def contractility_row(self, st, U, f):
         """(1 - l_m^2 Laplace) psi = psi0 theta m_b (eq. Contraction), zero flux at the edge;
         pointwise for -cell_myosin2d fixed."""
-        src = stress.contraction(st.value("theta"), st.value("m_b"), self.P)
-        return self.smoothing(st, f.psi, src) / self.sc["psi"]
+        P = self.P
+        src = stress.contraction(st.value("theta"), st.value("m_b"), P)
+        cb = None
+        if P.readings["psi_edge2d"] == "source":      # the edge face carries psi0 theta m_b of the outer cell
+            th, mb = st.field("theta"), st.field("m_b")
+            cb = lambda dj: P.psi0 * th(0, dj) * mb(0, dj)
+        return self.smoothing(st, f.psi, src, cb) / self.sc["psi"]
+
+    def edge_traction(self, st, f):
+        """cell2d's edge traction -P_Gamma N plus the tangential drag of the edge membrane
+        (u = 0) on the network, -edge_drag (v_b . t) t |N| (v_b extrapolated to the edge, t
+        the unit tangent of the edge face); edge_drag = 0 (default): zero tangential traction."""
+        tx, ty = super().edge_traction(st, f)
+        z = self.P.edge_drag
+        if z == 0.0:
+            return tx, ty
+        Nx, Ny = st.N(0)
+        ell = ad.sqrt(Nx * Nx + Ny * Ny)
+        ux, uy = -Ny / ell, Nx / ell
+        vt = st.extrapolated(f.vx)(0) * ux + st.extrapolated(f.vy)(0) * uy
+        return tx - (z * vt * ell) * ux, ty - (z * vt * ell) * uy
+
+    # ------------------------------------------------------------ protocols ----
+    def pulsing(self, t):
+        P = self.P
+        return (P.pulse_rate > 0.0 or P.pulse_poly != 0.0) and P.pulse_start <= t < P.pulse_start + P.pulse_duration
+
+    def breakpoints(self):
+        P = self.P
+        if P.pulse_rate > 0.0 or P.pulse_poly != 0.0:
+            return [P.pulse_start, P.pulse_start + P.pulse_duration]
+        return []
+
+    def pulse_region(self, U):
+        """The pulse region over the owned points: cells whose centre has x - X_c <
+        pulse_x0 (frame-relative, from the current edge: piecewise constant in S)."""
+        I, J = U.index
+        R = np.sqrt(2.0 * ad.value(U.C("S")))
+        x = (I + 0.5) * self.pg.drho * R * np.cos((J + 0.5) * self.pg.dphi)
+        return x < self.P.pulse_x0
 
     def flow(self, st, U):
         """As cell2d (the stress psi a field: (1 - l_m^2 Laplace) psi = psi0 theta m_b, or
@@ -172,7 +212,8 @@ class Cell2DFull(Cell2D):
         sig = lift(laws.swelling(ad.value(thb), P), thb)
         D0 = (1.0 - thb) * (pb - PG) + sig - (kG * thb) * PG
         Tn = pb + sig - PG
-        r, D, pf, pc = tips.tip_law(thb, Vin, pb, st.value("m_b"), PG, P, kG=kG)
+        stim = getattr(st, "stim", 0.0)       # the transient polymerization stimulus (residual)
+        r, D, pf, pc = tips.tip_law(thb, Vin, pb, st.value("m_b"), PG, P, stim=stim, kG=kG)
         Thr = tips.disruption_threshold(thb, P)
         if Thr is None:
             sticky, Dthr = np.ones(np.shape(ad.value(Tn)), dtype=bool), None
@@ -196,10 +237,20 @@ class Cell2DFull(Cell2D):
 
     def residual(self, t, U, Ud):
         st = self.stencil(U, Ud)
-        f = self.flow(st, U)
         P = self.P
+        extra = 0.0
+        if self.pulsing(t):                   # the pulse protocol: myosin activation, polymerization
+            region = self.pulse_region(U)
+            extra = P.pulse_rate * region
+            # the polymerization stimulus is switched on and off smoothly (sin^2 over the
+            # window): a box switch of the edge drive makes the edge's algebraic state jump at
+            # every sticky point of the region at once, and the step after the switch-off
+            # collapses (measured, docs/cell2d.md)
+            w = np.sin(np.pi * (t - P.pulse_start) / P.pulse_duration) ** 2
+            st.stim = (P.pulse_poly * w) * region
+        f = self.flow(st, U)
         rows = {"theta": self.actin_row(t, st, U, Ud, f)}
-        rows.update(myosin.rows(st, P, self.sc, P.a_max * U.C("theta"), f.w_cyt, f.w_v, 0.0,
+        rows.update(myosin.rows(st, P, self.sc, P.a_max * U.C("theta"), f.w_cyt, f.w_v, extra,
                                 P.upwind_eps))
         rows.update(self.integrin_rows(st, U, Ud, f))
         rows.update(self.flow_rows(st, U, f))
@@ -214,6 +265,11 @@ class Cell2DFull(Cell2D):
         integrins) with m_f = m_f0 and m_b = m_b*(a) at the initial theta."""
         P, e = self.P, self.eq
         f, g = super().initial_fields()
+        if P.readings["integrin_init2d"] == "local":      # the equilibrium at each row's initial theta
+            for i in range(self.pg.Nr):
+                c = laws.integrin_equilibrium(P.a_max * f["theta"][i, 0], P)
+                for k, v in zip(integrins.NAMES, c):
+                    f[k][i, :] = v
         f["Sm_f"] = f["S"] * P.m_f0
         mb = laws.myosin_bound_star(P.a_max * f["theta"], P.m_f0, P)[0]
         f["Sm_b"] = f["S"] * mb
@@ -229,8 +285,26 @@ class Cell2DFull(Cell2D):
         S = f["S"][-1][None, :]
         return f["Sm_f"] / S, f["Sm_b"] / S
 
+    def edge_drag_force(self, f):
+        """The edge drag tractions (per column, x and y: -edge_drag (v_b . t) t |N|) of a
+        state's natural-order arrays, as in the residual."""
+        N = self.pg.edge_normals(f["S"][-1])
+        ell = np.hypot(N[:, 0], N[:, 1])
+        tx, ty = -N[:, 1] / ell, N[:, 0] / ell
+        vb = lambda c: (15.0 * c[-1] - 10.0 * c[-2] + 3.0 * c[-3]) / 8.0
+        vt = vb(f["v_x"]) * tx + vb(f["v_y"]) * ty
+        z = self.P.edge_drag
+        return -z * vt * ell * tx, -z * vt * ell * ty
+
     def observables(self, f, g):
         o = super().observables(f, g)
+        P = self.P
+        if P.edge_drag > 0.0:      # ZeroForce: the substrate friction balances the edge drag
+            F = P.Phi0 * P.kappa * f["c_sa"] * f["theta"] * self.pg.cell_areas(f["S"][-1])
+            dx, dy = self.edge_drag_force(f)
+            fb = float(np.hypot(np.sum(F * f["v_x"]) - dx.sum(), np.sum(F * f["v_y"]) - dy.sum()))
+            Fabs = float(np.sum(F * np.hypot(f["v_x"], f["v_y"])) + np.sum(np.hypot(dx, dy)))
+            o["force_balance"], o["force_balance_rel"] = fb, (fb / Fabs if Fabs > 0 else 0.0)
         Aw = self.pg.cell_areas(f["S"][-1])
         mf, mb = self.concentrations(f)
         o["myosin_total"] = float(np.sum(Aw * (mf + mb)))

@@ -51,6 +51,10 @@ def test_initial_state_and_declarations():
     # the traction load: small velocities (as in test_cell2d), else exp(rho c_sa |F_c|) makes
     # the integrin rows so large that the differences are round-off
     ({}, {"disruption": "constant", "tip2d": "off", "bell_force": "traction", "stress_scale2d": "one"}, 2e-4),
+    # the edge drag, the Dirichlet edge of the smoothed contractility, the pulse protocol
+    # (myosin activation and polymerization stimulus in x < 0 during [0, 1) min)
+    ({"edge_drag": 20.0, "pulse_rate": 2.0, "pulse_poly": 1.5, "pulse_duration": 1.0, "pulse_x0": 0.0},
+     {"psi_edge2d": "source", "integrin_init2d": "local"}, 0.05),
 ])
 def test_full2d_jacobian_exact(values, readings, vamp):
     """Exact Jacobian against central differences, every row kind: transport (theta with the
@@ -136,10 +140,16 @@ def test_full2d_balance_laws_exact():
     assert abs(lhs - rhs) < 1e-11 * sum(np.sum(np.abs(Aw * fd[k])) for k in names)
 
 
-def test_full2d_invariants_under_bdf():
+@pytest.mark.parametrize("values,readings", [
+    ({}, {}),
+    # with the edge drag the substrate friction balances the drag (the observable includes it);
+    # the myosin pulse moves m_f to m_b and keeps the total
+    ({"edge_drag": 20.0, "pulse_rate": 3.0, "pulse_duration": 1.0, "pulse_x0": -1.0}, {"psi_edge2d": "source"}),
+])
+def test_full2d_invariants_under_bdf(values, readings):
     """BDF2 from a deformed, perturbed start: area and total myosin constant to round-off (the
     edge never lets m_b out: V_in >= 0), the copies of S equal, V_in >= 0, ZeroForce closes."""
-    m = full({"Nr": 8, "Nphi": 16, "noise_amp": 1e-2})
+    m = full(dict({"Nr": 8, "Nphi": 16, "noise_amp": 1e-2}, **values), readings)
     A = ArrayDAE(m)
     f, g = m.initial_fields()
     f["S"] = f["S"] * (1 + 0.05 * np.cos(2 * m.pg.phi))[None, :]
@@ -155,6 +165,40 @@ def test_full2d_invariants_under_bdf():
         assert m.edge_diagnostics(f, g)["V_in"].min() > -1e-10
         assert o["force_balance_rel"] < 1e-9
     assert abs(seen[-1][1]["V_x"]) + abs(seen[-1][1]["V_y"]) > 0
+
+
+def test_pulse_protocol_region_and_window():
+    """The 2-D pulse acts in the cells with x - X_c < pulse_x0 and during [start, start +
+    duration) only: outside the window the residual is that of the model without a pulse;
+    inside, the myosin rows differ exactly in the region (the binding term pulse_rate m_f moves
+    free to bound myosin: the two rows change by the same amount with opposite signs, scaled),
+    and the polymerization stimulus changes the complementarity row only at sticky edge
+    points of the region.  The switch times are breakpoints of the run."""
+    pv = {"pulse_rate": 4.0, "pulse_poly": 2.0, "pulse_start": 1.0, "pulse_duration": 0.5, "pulse_x0": -2.0}
+    m, m0 = full(pv), full()
+    assert m.breakpoints() == [1.0, 1.5] and m0.breakpoints() == []
+    A, A0 = ArrayDAE(m), ArrayDAE(m0)
+    rng = np.random.default_rng(8)
+    x = full_state(m, A, rng, torn=False)
+    xd = 0.01 * rng.normal(size=A.n)
+    for t in (0.99, 1.5, 2.0):
+        assert np.array_equal(A.residual(t, x, xd), A0.residual(t, x, xd)), t
+    r, r0 = A.rows(1.2, x, xd)[0], A0.rows(1.2, x, xd)[0]
+    f, _ = A.unpack(x)
+    xs, _ = m.pg.centres(f["S"][-1])
+    region = xs < -2.0
+    assert 0 < region.sum() < region.size
+    for k in ("Sm_f", "Sm_b"):
+        d = r[k] - r0[k]
+        assert np.all(d[~region] == 0.0) and np.all(d[region] != 0.0), k
+    mf = f["Sm_f"] / f["S"]
+    np.testing.assert_allclose((r["Sm_f"] - r0["Sm_f"])[region] * m.sc["m_f"], 4.0 * mf[region], rtol=1e-12)
+    np.testing.assert_allclose((r["Sm_b"] - r0["Sm_b"])[region] * m.sc["m_b"], -4.0 * mf[region], rtol=1e-12)
+    dpb = (r["pb"] - r0["pb"])[-1]
+    sticky = m.edge_diagnostics(f, {k: 0.0 for k in A.gnames} | A.unpack(x)[1])["sticky"]
+    assert np.all(dpb[~region[-1]] == 0.0) and np.any(dpb[region[-1] & sticky] != 0.0)
+    for k in set(r) - {"Sm_f", "Sm_b", "pb"}:
+        assert np.array_equal(r[k], r0[k]), k
 
 
 @pytest.mark.parametrize("mirror", [False, True])
@@ -222,20 +266,22 @@ def leading_rates(m, ns):
     return np.array(out)
 
 
-def test_fast_myosin_limit_is_cell2d():
+@pytest.mark.parametrize("contractility", ["fixed", "smoothed"])
+def test_fast_myosin_limit_is_cell2d(contractility):
     """Myosin binding, unbinding and diffusion F times faster (alpha_m, delta_m0, D_m x F: m_b*
     unchanged) and no tip polymerization: the growth rates of the angular modes n = 1, 2, 3
-    at the attached homogeneous circle approach those of cell2d with -cell_myosin2d fixed
-    (m_f = m_f0, m_b = m_b*(theta)) as 1/F (observed order 1; from F ~ 1e3 on: at F = 100 the
-    rates are still twice cell2d's, the kinetics then being as fast as the growth)."""
+    at the attached homogeneous circle approach those of cell2d (m_f = m_f0, m_b = m_b*(theta))
+    as 1/F, with the same -cell_myosin2d reading in both (pointwise, or smoothed over l_m; the
+    limit was first checked against 'fixed' while the full model's default was 'smoothed':
+    that comparison does not converge, error 0.55/min) (observed order 1; from F ~ 1e3 on: at
+    F = 100 the rates are still twice cell2d's, the kinetics then being as fast as the growth)."""
     base = {"Nr": 8, "Nphi": 16, "perturb_sym": 0.0, "m_f0": 30.0}
-    ref = leading_rates(Cell2D(params.build(dict(base, model="cell2d"), {"myosin2d": "fixed"})), (1, 2, 3))
+    ref = leading_rates(Cell2D(params.build(dict(base, model="cell2d"), {"myosin2d": contractility})), (1, 2, 3))
     P0 = params.build(dict(base, model="cell2d_full"))
     errs = []
     for F in (1e3, 1e4, 1e5):
         m = Cell2DFull(params.build(dict(base, model="cell2d_full", alpha_m=P0.alpha_m * F,
-                                         delta_m0=P0.delta_m0 * F, D_m=P0.D_m * F),
-                                    {"tip2d": "off", "myosin2d": "fixed"}))
+                                         delta_m0=P0.delta_m0 * F, D_m=P0.D_m * F), {"tip2d": "off", "myosin2d": contractility}))
         errs.append(np.abs(leading_rates(m, (1, 2, 3)) - ref).max())
     o = np.log10(np.array(errs[:-1]) / np.array(errs[1:]))
     assert np.all(np.abs(o - 1.0) < 0.15), (errs, o)
@@ -334,3 +380,68 @@ if __name__ == "__main__":
     import sys
     sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
     _mpi_main(sys.argv[1])
+
+
+def test_edge_integrin_layer_flux_and_rest_limit():
+    """The integrins behind a protruding edge (rest2d.edge_integrin_layer): the reactions
+    sum to zero, so the total integrin flux V c_tot - D_f c_f' through every face is the same
+    (= what the edge lets in: V c_f0 plus the reservoir's diffusive flux) to round-off; at V -> 0
+    the unloaded equilibrium with c_f = c_f0; the fresh substrate behind a fast edge carries
+    less bound integrin (c_sa(x) < c_sa* everywhere) and c_f0 only scales it."""
+    from petsccell.rest2d import edge_integrin_layer
+    m = full()
+    P, e = m.P, m.eq
+    V, N, L = 0.2, 200, 8.0
+    x, c = edge_integrin_layer(P, V, L=L, N=N)
+    h = L / N
+    tot = c["c_f"] + c["c_a"] + c["c_s"] + c["c_sa"]
+    inner = V * tot[:-1] - P.D_f * np.diff(c["c_f"]) / h                  # faces 1..N-1
+    edge = V * P.c_f0 - P.D_f * (c["c_f"][0] - P.c_f0) / (0.5 * h)          # the edge face
+    np.testing.assert_allclose(inner, edge, rtol=1e-10)
+    np.testing.assert_allclose(V * tot[-1], edge, rtol=1e-10)              # zero c_f gradient at x = L
+    assert np.all(c["c_sa"] < e["c_sa"]) and c["c_sa"][-1] < 0.5 * e["c_sa"]
+    _, c0 = edge_integrin_layer(P, 1e-6, L=L, N=N)
+    for k in ("c_f", "c_a", "c_s", "c_sa"):
+        np.testing.assert_allclose(c0[k][N // 2:], e[k], rtol=1e-3)
+    import copy
+    Q = copy.copy(P)
+    Q.c_f0 = 10.0 * P.c_f0
+    _, c10 = edge_integrin_layer(Q, V, L=L, N=N)
+    np.testing.assert_allclose(c10["c_sa"], 10.0 * c["c_sa"], rtol=1e-10)
+
+
+def test_rest_state_is_steady_symmetric_and_conserving():
+    """The homogeneous circle is not a steady state of the full model (its sticky edge
+    polymerizes: V_in > 0, a retrograde flow); rest_state finds the steady one: residual at
+    U' = 0 to round-off, rotation invariant, the area and the total myosin those of the start,
+    V = 0; embedded on a wider grid and polished it stays steady; its angular rates do not
+    depend on the sign of a round-off frame velocity (the smooth upwind linearization at the
+    zero fluxes of the substrate-carried integrins), while the exact upwind Jacobian does."""
+    from petsccell.rest2d import angular_rates, embed_rotation_invariant, rest_state
+    vals = {"Nr": 6, "Nphi": 8, "perturb_sym": 0.1, "mu": 2.5, "m_f0": 3.0}
+    m = full(vals)
+    A = ArrayDAE(m)
+    x0 = A.consistent(0.0, A.pack(*m.initial_fields()), tol=1e-9)
+    f0, g0 = A.unpack(x0)
+    assert m.edge_diagnostics(f0, g0)["V_in"].min() > 0.05          # the circle polymerizes at its edge
+    assert np.abs(A.residual(0.0, x0, np.zeros(A.n))[:A.nda]).max() > 1e-3
+    A, x, _ = rest_state(m)
+    F = A.residual(0.0, x, np.zeros(A.n))
+    assert np.abs(F).max() < 1e-8
+    f, g = A.unpack(x)
+    o, o0 = m.observables(f, g), m.observables(f0, g0)
+    # conserved to the Newton tolerance of the last (dt = 1e9 min) steps: ~1e-12 relative
+    assert abs(o["area"] - o0["area"]) < 1e-10 * o0["area"]
+    assert abs(o["myosin_total"] - o0["myosin_total"]) < 1e-10 * o0["myosin_total"]
+    for k in ("theta", "Sm_f", "Sm_b", "c_sa", "p", "S"):
+        assert np.abs(f[k] - f[k][:, :1]).max() <= 1e-9 * np.abs(f[k]).max(), k
+    assert abs(g["V_x"]) + abs(g["V_y"]) < 1e-12
+    w = full(dict(vals, Nphi=16))
+    Aw, xw, _ = rest_state(w, x=embed_rotation_invariant(m, f, g, w), dt0=1e9)
+    assert np.abs(Aw.residual(0.0, xw, np.zeros(Aw.n))).max() < 1e-8
+    fw, gw = Aw.unpack(xw)
+    rates = []
+    for s in (1.0, -1.0):
+        y = Aw.pack(fw, dict(gw, V_x=s * 1e-19, V_y=0.0))
+        rates.append((angular_rates(Aw, y, [1])[1][0].real, angular_rates(Aw, y, [1], eps=0)[1][0].real))
+    assert abs(rates[0][0] - rates[1][0]) < 1e-9 and abs(rates[0][1] - rates[1][1]) > 1e-4, rates
