@@ -127,7 +127,8 @@ def _write_state(m, X, path, P, argv, run_id="", cfg=None):
         w.close()
 
 
-def continue_branch(P, argv):
+def check_continuation(P):
+    """The continuation options of P: one clear ParamError for a bad parameter or range."""
     name = P.cont_param
     p = prm.PARAM_BY_NAME.get(name)
     if p is None or p.kind != "real" or p.group != "model":
@@ -140,6 +141,11 @@ def continue_branch(P, argv):
         prm.with_values(P, **{name: P.cont_to})
     except prm.ParamError as e:
         raise prm.ParamError(f"-cell_cont_to {P.cont_to:g} is outside the range of -cell_{name}: {e}") from None
+
+
+def continue_branch(P, argv):
+    check_continuation(P)
+    name = P.cont_param
     t0 = time.perf_counter()
     stem = P.cont_out or os.path.join("runs", f"cont_{name}")
     run_id, _cfg = _claim([stem + ".h5", stem + ".csv", stem + ".png"], P, "continue",

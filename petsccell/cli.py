@@ -358,8 +358,14 @@ def _steady_commands(cmd, P, argv, rank):
             from .convergence import run_convergence   # (after init)
             run_convergence(P, argv)
         else:
-            from .branches import continue_branch, solve_steady   # (after init)
-            (solve_steady if cmd == "solve" else continue_branch)(P, argv)
+            from .branches import check_continuation, continue_branch, solve_steady   # (after init)
+            from .branches2d import continue_2d, is_2d, solve_2d
+            if is_2d(P):          # the 2-D models: steady states in the centroid frame, travelling waves
+                if cmd == "continue":
+                    check_continuation(P)
+                (solve_2d if cmd == "solve" else continue_2d)(P, argv)
+            else:
+                (solve_steady if cmd == "solve" else continue_branch)(P, argv)
     except ValueError as e:                      # ParamError, OutputError: bad input
         return _stopped(cmd, rank) or (_err(str(e)) if rank == 0 else _quiet(2))
     except (SimulationError, ContinuationError) as e:

@@ -120,7 +120,8 @@ __all__ = ["leading_eigenvalues", "reduced_operator", "index_sets", "homogeneous
            "rightmost_eigenvalues", "mode_parity"]
 
 
-def rightmost_eigenvalues(model, X, k=6, sigma=0.05, m=60, t=0.0, seed=0, vectors=False):
+def rightmost_eigenvalues(model, X, k=6, sigma=0.05, m=60, t=0.0, seed=0, vectors=False, start=None,
+                          ritz_tol=None):
     """The eigenvalues of the pencil  lambda J_U' x = -J_U x  nearest the shift ``sigma``
     [1/min] (by default just right of the growth rates of interest, so these are the
     rightmost ones), by shift-invert Arnoldi with the sparse LU of J_U + sigma J_U':
@@ -129,7 +130,11 @@ def rightmost_eigenvalues(model, X, k=6, sigma=0.05, m=60, t=0.0, seed=0, vector
 
     the algebraic (infinite) eigenvalues map to nu = 0.  Works on any number of ranks
     (PETSc vectors, redundant LU in parallel); m Krylov vectors.  Returns the k values of
-    largest real part (largest first)."""
+    largest real part (largest first).  ``start``: the Krylov start vector (default random;
+    a vector of an invariant subspace, e.g. one angular mode of a radial state, keeps the
+    iteration in it).  ``ritz_tol``: keep only the Ritz pairs whose residual estimate
+    |h_{k+1,k} y_k| is below ritz_tol |nu| (an unconverged Ritz value nu ~ 0 maps to a
+    spurious large lambda; default: keep all)."""
     Xd = X.duplicate()
     Xd.set(0.0)
     J0 = model.jacobian_duplicate()
@@ -144,13 +149,13 @@ def rightmost_eigenvalues(model, X, k=6, sigma=0.05, m=60, t=0.0, seed=0, vector
     ksp.setOperators(Js)
     with options:
         ksp.setFromOptions()
-        vals = _arnoldi(model, X, ksp, J0, J1, k, sigma, m, seed, vectors)
+        vals = _arnoldi(model, X, ksp, J0, J1, k, sigma, m, seed, vectors, start, ritz_tol)
     for obj in (J0, J1, Js, Xd, ksp):
         obj.destroy()
     return vals
 
 
-def _arnoldi(model, X, ksp, J0, J1, k, sigma, m, seed, vectors):
+def _arnoldi(model, X, ksp, J0, J1, k, sigma, m, seed, vectors, start=None, ritz_tol=None):
     """Shift-invert Arnoldi with the set-up ``ksp`` (of J_U + sigma J_U')."""
     n = X.getSize()
     m = min(m, n - 1)
@@ -159,6 +164,8 @@ def _arnoldi(model, X, ksp, J0, J1, k, sigma, m, seed, vectors):
     rnd = PETSc.Random().create(comm=model.comm)
     rnd.setSeed(seed + 12345)
     V[0].setRandom(rnd)
+    if start is not None:
+        start.copy(V[0])
     w, t1, t2 = X.duplicate(), X.duplicate(), X.duplicate()
 
     def apply_B(x, out):                 # out = (J1 - J0) x
@@ -187,6 +194,8 @@ def _arnoldi(model, X, ksp, J0, J1, k, sigma, m, seed, vectors):
         V[j + 1].scale(1.0 / H[j + 1, j])
     nu, Y = np.linalg.eig(H[:kk, :kk])
     keep = np.abs(nu) > 1e-12 * max(np.abs(nu).max(), 1e-300)
+    if ritz_tol is not None and kk == m:
+        keep &= np.abs(H[kk, kk - 1] * Y[kk - 1, :]) < ritz_tol * np.abs(nu)
     nu, Y = nu[keep], Y[:, keep]
     lam = sigma - 1.0 / nu
     order = np.argsort(-lam.real)[:k]

@@ -1,0 +1,814 @@
+r"""Travelling waves of the 2-D models: steady states in the frame of the centroid, their
+stability and their branches (issue 15; docs/travelling.md).
+
+A migrating cell is a travelling wave: a fixed shape and fixed fields in the frame of its
+centroid, which moves with the constant velocity V.  In that frame it is a steady state of
+the model's DAE with V (the frame-velocity globals) an unknown.  The steady problem has
+neutral directions that a Newton solve must remove:
+
+  translation   the frame rows hold d(first moment)/dt = 0, which S' = 0 implies: they are
+                replaced by the moment itself held at 0 (``SteadyPhase.translation``);
+  rotation      a rotated wave is a wave: with ``rotation=True`` the state may rotate
+                rigidly at the rate omega (an unknown; U' = omega T U with the rotation
+                generator T of the map), and the row V_y = 0 fixes the direction of motion
+                (omega = 0 at a travelling wave: the system is square and regular there);
+  conserved     totals the dynamics conserve (``Model.CONSERVED``: the myosin) get the
+                multipliers of the core's steady mode (``fields.Conserved``);
+  invariants    globals whose row a steady state satisfies already (an area-rate
+                multiplier) get the row "the functional = its start value" instead;
+  path          drift globals (the centroid path X_c, X_c' = V) are held fixed.
+
+Every model declares what it needs in ``Model.steady_phase()`` (``model.SteadyPhase``); no
+model is named here.  The residual is the model's own, evaluated on the DMDA core
+(``WaveDAE``, a ``dae.DAE`` whose rows are those above): exact Jacobian, any number of
+ranks, MUMPS LU (prefix -steady_, -eig_ for the eigenvalues; ``use_mumps``).
+
+Stability: the rightmost eigenvalues of the linearized *transient* DAE at the steady state
+(``stability.rightmost_eigenvalues``: shift-invert Arnoldi on the exact Jacobian), each
+classified as a neutral mode -- a translation (it changes the first moment), a rotation
+(it is the rotation generator T U) or a conserved total (it changes a total) -- or a
+regular mode with its angular wavenumber n (``spectrum``).
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from petsc4py import PETSc
+
+from . import ad
+from .ad import where
+from .continuation import ContinuationError, SteadySolver
+from .dae import DAE
+from .fields import Global
+from .options import OptionsManager
+
+DIRECT = {"ksp_type": "preonly", "pc_type": "lu", "pc_factor_mat_solver_type": "mumps"}
+
+
+def use_mumps(prefix):
+    """MUMPS LU as the default of the KSPs of an options prefix (an ``OptionsManager``: a
+    context that inserts the defaults and takes them out again), unless the user gave a
+    solver for the prefix: the extended systems have zero diagonals (phase rows) and MUMPS
+    pivots; it is the parallel direct solver of this build."""
+    m = OptionsManager(prefix)
+    if not (m.user_gave("pc_type") or m.user_gave("ksp_type")):
+        m.update(DIRECT)
+    return m
+
+
+def _allsum(dae, v):
+    s = float(np.sum(np.broadcast_to(ad.value(v), dae.layout.owned_shape)))
+    return dae.mpi.allreduce(s) if dae.size > 1 else s
+
+
+def _first(U):
+    m = np.ones(U.shape, dtype=bool)
+    for ix in U.index:
+        m &= ix == 0
+    return m
+
+
+def quiet_model(model):
+    """The model with the parameters of its steady phase (e.g. the noise off), and direct
+    solves as the default of every KSP built on it (the steady and eigenvalue systems are
+    solved by LU, MUMPS: ``use_mumps``)."""
+    ph = model.steady_phase()
+    if ph is None:
+        raise ValueError(f"model '{model.name}' declares no steady mode in a moving frame (Model.steady_phase)")
+    want = dict(ph.quiet, solver="direct")
+    if model.P is not None and not all(getattr(model.P, k, v) == v for k, v in want.items()):
+        from . import params
+        model = model.with_params(params.with_values(model.P, **want))
+    model.solver_hint = "direct"
+    return model
+
+
+class WaveDAE(DAE):
+    """The steady problem in the model's moving frame on the DMDA core (module header).
+
+    Unknowns: the model's, the conserved multipliers q_*, and with ``rotation=True`` the
+    rotation rate ``omega``.  ``set_targets(X)`` takes the invariants' and the path's values
+    from a start state X (collective)."""
+
+    def __init__(self, model, comm=None, rotation=False):
+        model = quiet_model(model)
+        self.rotation = bool(rotation)
+        ph = model.steady_phase()
+        self.extra_globals = [Global("q_" + k, "1", f"steady-state multiplier of the {k}", split="conserved")
+                              for k in ph.multipliers]
+        if self.rotation:
+            self.extra_globals.append(Global("omega", "1/time", "rotation rate of the frame (0 at a travelling "
+                                             "wave)", split="flow"))
+        super().__init__(model, comm, steady=True)
+        self.phase_targets = {g: 0.0 for g in list(ph.invariants) + list(ph.path) + list(ph.multipliers)}
+        self._ph = (None, None)
+
+    # the model may be replaced by set_param (continuation): its phase with it
+    def phase(self):
+        if self._ph[0] is not self.model:
+            self._ph = (self.model, self.model.steady_phase())
+        return self._ph[1]
+
+    @property
+    def P(self):
+        return self.model.P
+
+    @P.setter
+    def P(self, P):
+        self.model = quiet_model(self.model.with_params(P))
+
+    def _rows(self, t, U, Ud):
+        ph = self.phase()
+        om = U.G("omega") if self.rotation else None
+        rate = ph.rotation(U, om)
+        rows, grows = DAE._rows(self, t, U, rate)
+        first = _first(U)
+        sc = self.field_scales()
+        Vx, Vy = ph.frame
+        tr = ph.translation(U)
+        grows[Vx], grows[Vy] = tr["x"], tr["y"]
+        for g, fn in ph.invariants.items():
+            grows[g] = fn(U) - where(first, self.phase_targets[g], 0.0)
+        for g in ph.path:
+            grows[g] = where(first, (U.G(g) - self.phase_targets[g]) / sc.get(g, 1.0), 0.0)
+        for k, (fn, src, mask) in ph.multipliers.items():
+            rows[src] = rows[src] - U.G("q_" + k) * mask(U)
+            grows["q_" + k] = fn(U) - where(first, self.phase_targets[k], 0.0)
+        if self.rotation:
+            grows["omega"] = where(first, U.G(Vy) / sc.get(Vy, 1.0), 0.0)
+        return rows, grows
+
+    def set_targets(self, X):
+        """Invariant and path targets from the state X (collective)."""
+        ph = self.phase()
+        U = self.state(X)
+        for g, fn in ph.invariants.items():
+            self.phase_targets[g] = _allsum(self, fn(U))
+        for k, (fn, _, _) in ph.multipliers.items():
+            self.phase_targets[k] = _allsum(self, fn(U))
+        gv = self.globals_of(X)
+        for g in ph.path:
+            self.phase_targets[g] = gv[g]
+        self.targets = self.conserved_totals(X)
+
+    def transient(self):
+        """The model's transient DAE (same parameters, quiet), for stability and runs."""
+        return _TransientDAE(self.model, self.comm, steady=False)
+
+
+class _TransientDAE(DAE):
+    """The transient DAE of a quiet model (its parameter changes stay quiet and direct)."""
+
+    @property
+    def P(self):
+        return self.model.P
+
+    @P.setter
+    def P(self, P):
+        self.model = quiet_model(self.model.with_params(P))
+
+    def set_param(self, name, value):
+        """Change one parameter: a new, re-derived parameter set (the model stays quiet)."""
+        from . import params
+        self.P = params.with_values(self.P, **{name: value})
+
+
+# ======================================================================================
+# states between the transient and the wave layouts
+# ======================================================================================
+def natural(dae, X):
+    """(f, g) natural-order arrays of X on every rank (collective)."""
+    data = dae.gather(X)
+    return dae.mpi.bcast(data, root=0) if dae.size > 1 else data
+
+
+def rotated(dae, X, Y=None):
+    """X rotated rigidly so that its frame velocity points along +x (``polar.rotate_fields``
+    through the model's geometry); returns (Y, angle)."""
+    from .polar import rotate_fields
+    ph = dae.model.steady_phase()
+    f, g = natural(dae, X)
+    Vx, Vy = ph.frame
+    ang = -math.atan2(g[Vy], g[Vx]) if math.hypot(g[Vx], g[Vy]) > 0 else 0.0
+    f2, g2 = rotate_fields(dae.model.pg, f, g, ang, ph.vectors, ph.frame)
+    Y = Y or dae.createGlobalVec()
+    dae.scatter(f2, g2, Y)
+    return Y, ang
+
+
+def transfer(src, X, dst, Y=None):
+    """The state X of DAE ``src`` as a state of DAE ``dst`` (fields and globals by name)."""
+    Y = Y or dst.createGlobalVec()
+    dst.copy_state_from(src, X, Y)
+    return Y
+
+
+def shape_measures(model, f, g):
+    """Shape of a state (natural order): R range, the flattening along the motion
+    (R(front) + R(rear) - R(side) - R(side'))/(2 mean R) with front = the direction of V
+    (interpolated), and min cos alpha."""
+    pg = model.pg
+    S = np.asarray(f["S"])[-1]
+    R = pg.radius(S)
+    ph = model.steady_phase()
+    Vx, Vy = (g.get(k, 0.0) for k in ph.frame)
+    a = math.atan2(Vy, Vx) if math.hypot(Vx, Vy) > 0 else 0.0
+    c = np.fft.rfft(R) / pg.Nphi
+    k = np.arange(len(c))
+
+    def Rat(phi):
+        w = np.where((k == 0) | ((pg.Nphi % 2 == 0) & (k == pg.Nphi // 2)), 1.0, 2.0)
+        return float(np.real(np.sum(w * c * np.exp(1j * k * (phi - 0.5 * pg.dphi)))))
+    flat = (Rat(a) + Rat(a + np.pi) - Rat(a + 0.5 * np.pi) - Rat(a - 0.5 * np.pi)) / (2.0 * R.mean())
+    return {"R_min": float(R.min()), "R_max": float(R.max()), "flattening": flat,
+            "min_cos_alpha": float(pg.cos_alpha(S).min())}
+
+
+# ======================================================================================
+# stability: rightmost eigenvalues with the neutral modes identified
+# ======================================================================================
+def _functionals(dae, X):
+    """Moment (x, y) and the conserved totals of state X of a transient DAE (collective)."""
+    ph = dae.model.steady_phase()
+    U = dae.state(X)
+    tr = ph.translation(U)
+    out = {"moment_x": _allsum(dae, tr["x"]), "moment_y": _allsum(dae, tr["y"])}
+    for c in dae.model.conserved_quantities():
+        w = dae.model.weights(U)
+        out[c.name] = _allsum(dae, w * sum(U.C(fl) for fl in c.fields))
+    for g, fn in ph.invariants.items():
+        out["inv_" + g] = _allsum(dae, fn(U))
+    for k, (fn, _, _) in ph.multipliers.items():
+        out[k] = _allsum(dae, fn(U))
+    return out
+
+
+def rotation_vector(dae, X):
+    """T X: the rotation generator applied to the state X (a Vec of ``dae``'s layout)."""
+    ph = dae.model.steady_phase()
+    U = dae.state(X)
+    rate = ph.rotation(U, 1.0)
+    L = dae.layout
+    own = np.zeros(L.owned_shape + (dae.dof,))
+    for fl in dae.fields:
+        own[..., dae.fidx[fl.name]] = np.broadcast_to(ad.value(rate.C(fl.name)), L.owned_shape)
+    T = dae.createGlobalVec()
+    a = T.getArray()
+    a[:] = 0.0
+    L.own_to_vec(own, a)
+    if dae.rank == L.gowner:
+        for k, gl in enumerate(dae.globals):
+            a[L.n_own * dae.dof + k] = float(np.mean(ad.value(rate.G(gl.name)))) if gl.name in ph.frame else 0.0
+    return T
+
+
+def _wnorm(dae, w, v):
+    t = v.copy()
+    t.pointwiseMult(t, w)
+    r = t.norm()
+    t.destroy()
+    return r
+
+
+def _wdot(dae, w, a, b):
+    t, u = a.copy(), b.copy()
+    t.pointwiseMult(t, w)
+    u.pointwiseMult(u, w)
+    r = t.dot(u)
+    t.destroy()
+    u.destroy()
+    return r
+
+
+def angular_mode(dae, v):
+    """The dominant angular wavenumber n of a mode (scalar fields, scaled; collective)."""
+    from .polar import angular_spectrum
+    ph = dae.model.steady_phase()
+    vec = {n for pair in ph.vectors for n in pair}
+    data = dae.gather(v)
+    n = None
+    if data is not None:
+        f, _ = data
+        sc = dae.field_scales()
+        e = sum(angular_spectrum(dae.model.pg, np.asarray(a) / sc.get(k, 1.0)) for k, a in f.items()
+                if k not in vec)
+        n = int(np.argmax(e))
+    return dae.mpi.bcast(n, root=0) if dae.size > 1 else n
+
+
+def mode_project(tdae, v, n=1, out=None):
+    """The part of angular mode n of a state vector: every scalar field filtered to its
+    Fourier coefficients +-n in phi, the Cartesian vectors through their polar components
+    (v_r, v_phi), the frame velocity kept for n = 1 (it is the n = 1
+    globals), every other global (and the path) 0 (collective).  At a rotation-invariant state the
+    linearization commutes with it."""
+    ph = tdae.model.steady_phase()
+    pg = tdae.model.pg
+    f, g = natural(tdae, v)
+    c, s_ = np.cos(pg.phi), np.sin(pg.phi)
+
+    def keep(a):
+        F = np.fft.rfft(a, axis=-1)
+        mask = np.zeros(F.shape[-1])
+        if n < len(mask):
+            mask[n] = 1.0
+        return np.fft.irfft(F * mask, n=pg.Nphi, axis=-1)
+    fo = {}
+    vec = {x for pair in ph.vectors for x in pair}
+    for k, a in f.items():
+        if k not in vec:
+            fo[k] = keep(np.asarray(a))
+    for ax, ay in ph.vectors:
+        vr = f[ax] * c + f[ay] * s_
+        vp = -f[ax] * s_ + f[ay] * c
+        vr, vp = keep(vr), keep(vp)
+        fo[ax], fo[ay] = vr * c - vp * s_, vr * s_ + vp * c
+    # (the path X_c is an n = 1 global too, but nothing depends on it: dropping it removes its
+    # neutral mode and leaves every other eigenvalue of the mode as it is)
+    glob = set(ph.frame) if n == 1 else set()
+    go = {k: (val if k in glob else 0.0) for k, val in g.items()}
+    out = out or tdae.createGlobalVec()
+    tdae.scatter(fo, go, out)
+    return out
+
+
+def mode_eigenvalues(tdae, X, n=1, k=4, sigma=0.05, m=40, seed=7, t=0.0):
+    """Rightmost eigenvalues of angular mode n at a rotation-invariant (radial) state X:
+    shift-invert Arnoldi as ``stability.rightmost_eigenvalues`` with every Krylov vector
+    projected onto the mode (``mode_project``), so round-off cannot bring in the other
+    modes (a dense cluster of slow modes of other n, the integrins of cell2d, does not
+    mix in).  Returns [(eigenvalue, real Ritz Vec)] largest real part first."""
+    from . import solvers
+    Xd = X.duplicate()
+    Xd.set(0.0)
+    J0, J1, Js = tdae.jacobian_duplicate(), tdae.jacobian_duplicate(), tdae.jacobian_duplicate()
+    tdae.eval_jacobian(t, X, Xd, 0.0, J0)
+    tdae.eval_jacobian(t, X, Xd, 1.0, J1)
+    tdae.eval_jacobian(t, X, Xd, sigma, Js)
+    ksp = PETSc.KSP().create(comm=tdae.comm)
+    ksp.setOptionsPrefix("eig_")
+    solvers.configure(ksp, tdae, role=solvers.role_of(ksp))
+    ksp.setOperators(Js)
+    with use_mumps("eig_"):
+        ksp.setFromOptions()
+    V = [X.duplicate() for _ in range(m + 1)]
+    H = np.zeros((m + 1, m))
+    rnd = PETSc.Random().create(comm=tdae.comm)
+    rnd.setSeed(seed + 12345)
+    w, t1, t2 = X.duplicate(), X.duplicate(), X.duplicate()
+    V[0].setRandom(rnd)
+
+    def op(x, y):                       # y = P (J0 + sigma B)^{-1} B x
+        J1.mult(x, t1)
+        J0.mult(x, t2)
+        t1.axpy(-1.0, t2)
+        ksp.solve(t1, w)
+        mode_project(tdae, w, n, y)
+    op(V[0], V[0])
+    V[0].scale(1.0 / V[0].norm())
+    kk = m
+    for j in range(m):
+        op(V[j], V[j + 1])
+        for _ in range(2):
+            for i in range(j + 1):
+                hij = V[j + 1].dot(V[i])
+                H[i, j] += hij
+                V[j + 1].axpy(-hij, V[i])
+        H[j + 1, j] = V[j + 1].norm()
+        if H[j + 1, j] < 1e-14 * max(1.0, abs(H[: j + 1, j]).max()):
+            kk = j + 1
+            break
+        V[j + 1].scale(1.0 / H[j + 1, j])
+    nu, Y = np.linalg.eig(H[:kk, :kk])
+    # nu ~ 0 are the infinite (algebraic) eigenvalues and Ritz values polluted by them;
+    # unconverged Ritz pairs (residual estimate above 1e-6 |nu|) map to spurious large lambda
+    keep_ = np.abs(nu) > 1e-8 * max(np.abs(nu).max(), 1e-300)
+    if kk == m:
+        keep_ &= np.abs(H[kk, kk - 1] * Y[kk - 1, :]) < 1e-6 * np.abs(nu)
+    nu, Y = nu[keep_], Y[:, keep_]
+    lam = sigma - 1.0 / nu
+    order = np.argsort(-lam.real)[:k]
+    out = []
+    for c in order:
+        re = X.duplicate()
+        re.set(0.0)
+        for i in range(kk):
+            re.axpy(Y[i, c].real, V[i])
+        out.append((complex(lam[c]), re))
+    for obj in V + [w, t1, t2, J0, J1, Js, Xd, ksp, rnd]:
+        obj.destroy()
+    return out
+
+
+def mode_rate(tdae, X, n=1, k=4, sigma=None, m=40):
+    """The rightmost eigenvalues of angular mode n at a radial state (``mode_eigenvalues``)."""
+    return mode_eigenvalues(tdae, X, n, k, **({} if sigma is None else {"sigma": sigma}), m=m)
+
+
+def spectrum(tdae, X, k=8, sigma=None, m=80, neutral_tol=1e-6):
+    """Rightmost eigenvalues of the transient DAE ``tdae`` at the steady state X, classified.
+
+    Returns a dict: ``regular`` (eigenvalues, largest real part first, of the modes that are
+    not neutral), ``modes`` (their angular wavenumbers), ``neutral`` (list of (kind,
+    eigenvalue): 'translation' (the mode moves the first moment: its rate is -frame_relax,
+    0 without the drift correction), 'rotation' (the mode is the rotation generator T X),
+    'conserved:<name>' (it changes a conserved total: rate 0), 'path' (the lab-frame
+    position of the frame: rate 0)), and ``vectors`` (real parts
+    of the regular modes' Ritz vectors, Vecs of tdae; the caller destroys them)."""
+    from .stability import rightmost_eigenvalues
+    sc = tdae.scale_vector(tdae.createGlobalVec())
+    w = sc.copy()
+    w.reciprocal()
+    ph = tdae.model.steady_phase()
+    kw = {} if sigma is None else {"sigma": sigma}
+    with use_mumps("eig_"):
+        lam, vecs = rightmost_eigenvalues(tdae, X, k=k + 6, m=m, vectors=True, ritz_tol=1e-6, **kw)
+    F0 = _functionals(tdae, X)
+    T = rotation_vector(tdae, X)
+    Tn = _wnorm(tdae, w, T)
+    nx = math.sqrt(tdae.ntot)
+    modes = []
+    for z, (re, im) in zip(lam, vecs):
+        # a conjugate pair spans the real plane (re, im): the one with Im > 0 keeps re, its
+        # partner im (a multiple eigenvalue split into a pair by round-off included)
+        nre, nim = _wnorm(tdae, w, re), _wnorm(tdae, w, im)
+        v = re if (nim <= 1e-8 * nre or (z.imag > 0 and nre > 0)) else im
+        (im if v is re else re).destroy()
+        nv = _wnorm(tdae, w, v)
+        if nv > 0:
+            v.scale(nx / nv)                 # entries O(1) in units of the scales
+        # central differences of the functionals along the mode
+        h = 1e-6
+        d = v.copy()
+        d.pointwiseMult(d, sc)
+        Xp = X.copy()
+        Xp.axpy(h, d)
+        fp = _functionals(tdae, Xp)
+        Xp.axpy(-2 * h, d)
+        fm = _functionals(tdae, Xp)
+        Xp.destroy()
+        d.destroy()
+        dfun = {key: (fp[key] - fm[key]) / (2 * h) for key in fp}
+        modes.append([complex(z), v, dfun])
+    # clusters of (numerically) equal eigenvalues: a neutral eigenvalue is often multiple
+    # (translations; rotation and conserved totals at 0), and only the span of a cluster's
+    # vectors is determined
+    out = {"regular": [], "modes": [], "neutral": [], "vectors": []}
+    used = [False] * len(modes)
+    scale_z = max(1.0, max((abs(m_[0]) for m_ in modes), default=1.0))
+    for i in range(len(modes)):
+        if used[i]:
+            continue
+        cl = [j for j in range(i, len(modes)) if not used[j]
+              and abs(modes[j][0] - modes[i][0]) < 1e-6 * scale_z]
+        for j in cl:
+            used[j] = True
+        D = np.array([[modes[j][2][key] for key in F0] for j in cl])
+        keys = list(F0)
+        mom = [keys.index("moment_x"), keys.index("moment_y")]
+        labels = []                          # (label, score of each vector of the cluster)
+        tol_m = neutral_tol * nx
+        z0 = modes[i][0]
+        at = lambda rate: abs(z0 - rate) < 1e-6 * max(1.0, abs(rate))
+        if at(-ph.relax):                    # translations: the moment moves
+            rk = int(np.linalg.matrix_rank(D[:, mom], tol=tol_m))
+            labels += [("translation", np.hypot(D[:, mom[0]], D[:, mom[1]]))] * rk
+        cl_ok = at(0.0)                      # conserved totals and the rotation: rate 0
+        for c, key in enumerate(keys if cl_ok else ()):
+            if key.startswith("moment"):
+                continue
+            if np.max(np.abs(D[:, c])) > neutral_tol * nx * max(abs(F0[key]), 1e-300):
+                labels.append(("conserved:" + key.replace("inv_", ""), np.abs(D[:, c])))
+        if cl_ok and Tn > 1e-8 * _wnorm(tdae, w, X):
+            # the rotation generator in the span of the cluster (w-orthonormalized)
+            Q = []
+            for j in cl:
+                q = modes[j][1].copy()
+                for _ in range(2):
+                    for qq in Q:
+                        q.axpy(-_wdot(tdae, w, q, qq), qq)
+                nq = _wnorm(tdae, w, q)
+                if nq > 1e-10 * nx:
+                    q.scale(1.0 / nq)
+                    Q.append(q)
+                else:
+                    q.destroy()
+            r = T.copy()
+            for qq in Q:
+                r.axpy(-_wdot(tdae, w, r, qq), qq)
+            if _wnorm(tdae, w, r) < 0.2 * Tn:
+                labels.append(("rotation", np.array([abs(_wdot(tdae, w, modes[j][1], T)) for j in cl])))
+            for o in Q + [r]:
+                o.destroy()
+        if ph.path and abs(z0) < 1e-4:      # the lab-frame position X_c (X_c' = V): neutral (its
+            # Ritz value is the least accurate of a dense cluster of slow modes: 1e-4 here)
+            sc_ = tdae.field_scales()
+            sp = []
+            for j in cl:
+                gv = tdae.globals_of(modes[j][1])
+                sp.append(math.sqrt(sum((gv[g] / sc_.get(g, 1.0)) ** 2 for g in ph.path)))
+            sp = np.array(sp)
+            labels += [("path", sp)] * int(np.sum(sp > 0.5 * nx))
+        # each label to the vector of the cluster that carries it most (greedy, no reuse)
+        lab_of = {}
+        for lab, score in labels:
+            free = [c for c in range(len(cl)) if c not in lab_of]
+            if not free:
+                break
+            c = max(free, key=lambda c_: score[c_])
+            lab_of[c] = lab
+        for c, j in enumerate(cl):
+            lab = lab_of.get(c)
+            z, v, _ = modes[j]
+            if lab:
+                out["neutral"].append((lab, z))
+                v.destroy()
+            else:
+                out["regular"].append(z)
+                out["modes"].append(angular_mode(tdae, v))
+                out["vectors"].append(v)
+    T.destroy()
+    sc.destroy()
+    w.destroy()
+    out["regular"] = np.array(out["regular"][:k])
+    out["modes"] = out["modes"][:k]
+    for v in out["vectors"][k:]:
+        v.destroy()
+    out["vectors"] = out["vectors"][:k]
+    return out
+
+
+def leading_of_mode(spec, n):
+    """(eigenvalue, index) of the rightmost regular mode of angular wavenumber n, or (None, None)."""
+    for i, (z, nn) in enumerate(zip(spec["regular"], spec["modes"])):
+        if nn == n:
+            return z, i
+    return None, None
+
+
+# ======================================================================================
+# the solver: Newton, pinned-speed solves, continuation, classification
+# ======================================================================================
+class WaveSolver(SteadySolver):
+    """``continuation.SteadySolver`` on a ``WaveDAE`` (MUMPS LU), with the 2-D
+    classification of its points and the solve at a given speed (the parameter unknown)."""
+
+    def __init__(self, wave, param=None, log=False, tol=None, max_it=25):
+        if tol is None:       # the round-off floor of the scaled rows grows with the grid (64 x 128: 1.5e-9)
+            tol = 1e-9 * max(1.0, wave.ntot / 5000.0)
+        with use_mumps("steady_"):
+            super().__init__(wave, param=param, log=log, tol=tol, max_it=max_it)
+        self.k_eigs = 8
+
+    def _transient_model(self):
+        if getattr(self, "_tm_model", None) is not self.m.model:
+            self._tm = self.m.transient()
+            self._tm_model = self.m.model
+        return self._tm
+
+    def point(self, X, its, tangent_l=float("nan")):
+        p = super().point(X, its, tangent_l)
+        data = self.m.gather(X)
+        sm = shape_measures(self.m.model, *data) if data is not None else None
+        sm = self.m.mpi.bcast(sm, root=0) if self.m.size > 1 else sm
+        p.indicators.update(sm)
+        p.natural = data                       # natural-order state (rank 0; None elsewhere)
+        if self.m.rotation:
+            p.indicators["omega"] = self.m.globals_of(X)["omega"]
+        return p
+
+    def classify(self, p, transient_model=None, k=None):
+        tm = transient_model or self._transient_model()
+        if self.param and np.isfinite(p.lam):       # the parameter of the point, not the current one
+            tm.set_param(self.param, p.lam)
+        Xt = transfer(self.m, p.X, tm)
+        spec = spectrum(tm, Xt, k=k or self.k_eigs)
+        if not self.m.rotation:                  # a radial state: n = 1 by the restricted iteration
+            _n1_into(spec, tm, Xt)
+        for v in spec["vectors"]:
+            v.destroy()
+        spec.pop("vectors")
+        p.eigs = spec["regular"]
+        p.parities = list(spec["modes"])
+        p.parity = spec["modes"][0] if spec["modes"] else None
+        p.stable = bool(np.all(p.eigs.real < 0)) if len(p.eigs) else None
+        p.neutral = spec["neutral"]
+        z1, _ = leading_of_mode(spec, 1)
+        p.indicators["eig_n1"] = z1.real if z1 is not None else float("nan")
+        Xt.destroy()
+        return p
+
+    # ------------------------------------------------------------ fixed speed ----
+    def solve_at_speed(self, Y, V, tol=None, max_it=None):
+        """Newton on (the wave, the parameter) with the speed V_x = V held (the row replaces
+        the arclength condition; bordering with dF/dmu): from the guess Y (in place).
+        Returns the point."""
+        tol = tol or self.tol
+        max_it = max_it or self.max_it
+        Vx = self.m.phase().frame[0]
+        iv = self.m.global_index(Vx)
+        owner = self.m.layout.gowner
+        Fm, a, b = self.F.duplicate(), Y.duplicate(), Y.duplicate()
+        mu = self._mu(self.param_value())
+        vs = self.m.field_scales().get(Vx, 1.0)
+        ok = False
+        try:
+            for it in range(max_it + 1):
+                self.set_param(self._lam(mu))
+                if not self.residual(Y, self.F):
+                    raise ContinuationError("the fixed-speed Newton left the admissible domain")
+                # (every trial step below is kept admissible by halving)
+                gv = self.m.globals_of(Y)[Vx]
+                g = (gv - V) / vs
+                r = self.fnorm(self.F)
+                if r < tol and abs(g) < 1e-12:
+                    ok = True
+                    break
+                if it == max_it or not np.isfinite(r):
+                    break
+                self.jacobian(Y)
+                self.counters["newton"] += 1
+                self.dF_dmu(Y, Fm)
+                self.F.scale(-1.0)
+                self.ksp.solve(self.F, a)
+                Fm.scale(-1.0)
+                self.ksp.solve(Fm, b)
+                av = self._entry(a, iv, owner) / vs
+                bv = self._entry(b, iv, owner) / vs
+                dmu = -(g + av) / bv
+                if not np.isfinite(dmu):
+                    break
+                a.axpy(dmu, b)                     # the full step; halved while not admissible
+                step = 1.0
+                while True:
+                    Y.axpy(step, a)
+                    self.set_param(self._lam(mu + step * dmu))
+                    if self.residual(Y, self.F) or step < 1e-6:
+                        break
+                    Y.axpy(-step, a)
+                    step *= 0.5
+                mu += step * dmu
+        finally:
+            Fm.destroy()
+            a.destroy()
+            b.destroy()
+        if not ok:
+            raise ContinuationError(f"no travelling wave at speed {V:g} (|F| = {r:.3e})")
+        return self.point(Y, it)
+
+    def _entry(self, v, i, owner):
+        val = 0.0
+        if self.m.rank == owner:
+            lo, _ = v.getOwnershipRange()
+            val = float(v.getArray(readonly=True)[i - lo])
+        return self.m.mpi.bcast(val, root=owner) if self.m.size > 1 else val
+
+
+def radial_guess(wave, tdae, Xr, vec, V):
+    """The wave-layout guess Xr + eps vec with the frame velocity of eps vec equal to (V, 0):
+    the mode rotated so that its V points along +x (``rotated``).  Xr: a radial state of
+    ``wave``'s layout; vec: a mode of ``tdae``'s layout."""
+    Vr, _ = rotated(tdae, vec)
+    ph = wave.phase()
+    gx = tdae.globals_of(Vr)[ph.frame[0]]
+    if abs(gx) < 1e-300:
+        raise ContinuationError("the critical mode has no frame velocity (not an n = 1 mode?)")
+    Vr.scale(V / gx)
+    d = transfer(tdae, Vr, wave)
+    Y = Xr.copy()
+    Y.axpy(1.0, d)
+    for o in (Vr, d):
+        o.destroy()
+    return Y
+
+
+# ======================================================================================
+# the branch point of the radial branch and the switch to the travelling waves
+# ======================================================================================
+def n1_rate(S, X, lam):
+    """Radial steady state at lam from the guess X (in place) and its rightmost regular n = 1
+    eigenvalue; returns (point, spectrum with vectors)."""
+    S.set_param(lam)
+    its = S.newton(X)
+    p = S.point(X, its)
+    tm = S._transient_model()
+    tm.set_param(S.param, lam)
+    Xt = transfer(S.m, X, tm)
+    spec = spectrum(tm, Xt, k=S.k_eigs)
+    _n1_into(spec, tm, Xt)
+    Xt.destroy()
+    return p, spec
+
+
+def _n1_into(spec, tm, Xt):
+    """Replace the n = 1 entries of a radial state's spectrum by the rightmost n = 1 mode of
+    the Arnoldi iteration restricted to n = 1 (reliable where the full spectrum is a dense
+    cluster of slow modes: the integrins of cell2d)."""
+    r = mode_rate(tm, Xt, 1)
+    if not r:
+        return
+    z, v = r[0]
+    for o in r[1:]:
+        o[1].destroy()
+    keep = [i for i, nn in enumerate(spec["modes"]) if nn != 1]
+    for i, vv in enumerate(spec["vectors"]):
+        if i not in keep:
+            vv.destroy()
+    regs = [spec["regular"][i] for i in keep] + [z]
+    modes = [spec["modes"][i] for i in keep] + [1]
+    vecs = [spec["vectors"][i] for i in keep] + [v]
+    o = np.argsort([-x.real for x in regs], kind="stable")
+    spec["regular"] = np.array([regs[i] for i in o])
+    spec["modes"] = [modes[i] for i in o]
+    spec["vectors"] = [vecs[i] for i in o]
+
+
+def locate_crossing(S, a, b, tol=1e-4, max_it=20, log=None):
+    """The parameter where the n = 1 rate of the radial branch crosses zero between the
+    classified radial points a and b (secant, safeguarded by bisection; to ``tol`` of the
+    bracket's rates).  Returns (lam_c,
+    point, critical mode Vec of the transient layout, d rate/d lam)."""
+    la, fa = a.lam, a.indicators["eig_n1"]
+    lb, fb = b.lam, b.indicators["eig_n1"]
+    X = b.X.copy()
+    best = None
+    for it in range(max_it):
+        lc = lb - fb * (lb - la) / (fb - fa) if fb != fa else 0.5 * (la + lb)
+        if not (min(la, lb) < lc < max(la, lb)):
+            lc = 0.5 * (la + lb)
+        p, spec = n1_rate(S, X, lc)
+        z, i = leading_of_mode(spec, 1)
+        fc = z.real if z is not None else float("nan")
+        if z is None:
+            for v in spec["vectors"]:
+                v.destroy()
+            break
+        if log:
+            log(f"  branch point search: {S.param} = {lc:.10g}, n = 1 rate {fc:+.3e}")
+        if best is not None:
+            for v in best[2]["vectors"]:
+                v.destroy()
+        best = (lc, p, spec, i, fc)
+        if not np.isfinite(fc):
+            break
+        # the rates are accurate to ~1e-7 relative (Arnoldi): stop at tol of the bracket's rates
+        if abs(fc) < tol * max(abs(fa), abs(fb)) or abs(lb - la) < 1e-3 * tol * max(1.0, abs(lc)):
+            break
+        if np.sign(fc) == np.sign(fa):
+            la, fa = lc, fc
+        else:
+            lb, fb = lc, fc
+    X.destroy()
+    lc, p, spec, i, fc = best
+    if log:
+        log(f"  branch point: bracket ({la:.10g}, {lb:.10g}), rates ({fa:+.3e}, {fb:+.3e})")
+    vec = spec["vectors"][i].copy()
+    for v in spec["vectors"]:
+        v.destroy()
+    slope = (b.indicators["eig_n1"] - a.indicators["eig_n1"]) / (b.lam - a.lam)
+    return lc, p, vec, slope
+
+
+def wave_start(model_at_c, Xr_src, src, tdae, vec, lam_c, param, speeds, log=None, cls=None):
+    """The first travelling waves at the given small speeds, from the radial state at the
+    branch point plus the critical mode (the branch's tangent there); each solve holds the
+    speed and finds the parameter.  Returns (solver, points)."""
+    ww = WaveDAE(model_at_c, src.comm, rotation=True)
+    Xw = transfer(src, Xr_src, ww)
+    ww.set_targets(Xw)
+    SW = (cls or WaveSolver)(ww, param=param)
+    SW.set_param(lam_c)
+    pts = []
+    for k, V in enumerate(speeds):
+        if k == 0:
+            Y = radial_guess(ww, tdae, Xw, vec, V)
+        else:                              # linear in V from the radial state and the last wave
+            Y = Xw.copy()
+            Y.scale(1.0 - V / speeds[k - 1])
+            Y.axpy(V / speeds[k - 1], pts[-1].X)
+        q = SW.solve_at_speed(Y, V)
+        Y.destroy()
+        pts.append(q)
+        if log:
+            log(f"  wave at speed {V:.4g}: {param} = {q.lam:.10g} ({q.newton_its} Newton iterations)")
+    Xw.destroy()
+    return SW, pts
+
+
+def branch_type(lam_c, slope, pts):
+    """Sub- or supercritical from the first waves: supercritical when they lie where the
+    radial state is unstable (sign(lam - lam_c) = sign(d rate/d lam)).  Two fits of the two
+    smallest speeds: lam - lam_c = c2 V^2 + c4 V^4 (a smooth pitchfork: the mirror symmetry
+    V -> -V makes lam even in V) and = c1 |V| + c2' V^2 (a model whose rows depend on |v|
+    at the radial state, v = 0: Bell factors exp(rho |F|), exact upwinding, is not smooth
+    there, and c1 != 0 shows it)."""
+    V = np.array([abs(q.value) for q in pts[:2]])
+    L = np.array([q.lam for q in pts[:2]]) - lam_c
+    if len(V) >= 2:
+        c2, c4 = np.linalg.solve(np.column_stack([V**2, V**4]), L)
+        c1, c2b = np.linalg.solve(np.column_stack([V, V**2]), L)
+    else:
+        c2, c4, c1, c2b = L[0] / V[0] ** 2, float("nan"), float("nan"), float("nan")
+    kind = "supercritical" if np.sign(L[0]) == np.sign(slope) else "subcritical"
+    return {"c2": float(c2), "c4": float(c4), "c1": float(c1), "c2_abs": float(c2b), "type": kind}
