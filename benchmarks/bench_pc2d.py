@@ -250,6 +250,9 @@ def parse_log_view(path):
         text = open(path).read()
     except OSError:
         return out
+    m = re.search(r"^Time \(sec\):\s+(\S+)", text, re.M)
+    if m:
+        out["total"] = (1, float(m.group(1)))
     for line in text.splitlines():
         m = re.match(r"^(\S+)\s+(\d+)\s+\S+\s+([0-9.eE+-]+)\s", line)
         if m and m.group(1) in EVENTS and m.group(1) not in out:
@@ -275,8 +278,9 @@ def run(nr, nphi, minutes, config, ranks, log_dir):
 
 
 def shares(ev):
-    """Shares of TSStep's time: Jacobian, residual, linear solve, and its parts."""
-    tot = ev.get("TSStep", (0, 0.0))[1]
+    """Shares of the run's time (-log_view's total: TS set-up, the consistent initial state and
+    the steps): Jacobian, residual, linear solve, and its parts."""
+    tot = ev.get("total", ev.get("TSStep", (0, 0.0)))[1]
     if tot <= 0:
         return {}
     g = lambda k: ev.get(k, (0, 0.0))[1] / tot   # noqa: E731
@@ -332,7 +336,7 @@ def main(argv=None):
             split = " ".join(f"{n[:4]} {100 * s.get(n, 0):.0f}" for n in SPLITS)
             print(f"  {cfg:22s} {r['grid']:>8s}  CPU {r['cpu']:8.1f} s  ({r['cpu'] / T:7.1f} s/model min)  steps "
                   f"{r['steps']:4d}  Newton/step {r['newton'] / max(r['steps'], 1):4.2f}  FGMRES/Newton {kn:6.1f}  "
-                  f"[% of TSStep: J {100 * s.get('jac', 0):.0f}, F {100 * s.get('res', 0):.0f}, KSP "
+                  f"[% of the run: J {100 * s.get('jac', 0):.0f}, F {100 * s.get('res', 0):.0f}, KSP "
                   f"{100 * s.get('ksp', 0):.0f}: factor {100 * s.get('factor', 0):.0f}, MatMult "
                   f"{100 * s.get('matmult', 0):.0f}; splits {split}]", flush=True)
             rows.append([cfg, r["grid"], f"{r['cpu']:.1f}", f"{r['cpu'] / T:.1f}", r["steps"],
@@ -348,7 +352,7 @@ def main(argv=None):
                           f"(target <= 1.5: {'yes' if g <= 1.5 else 'no'})")
     print()
     hdr = ["configuration", "grid", "CPU [s]", "CPU s / model min", "steps", "Newton/step", "FGMRES/Newton",
-           "% of TSStep: Jacobian / KSP / factorizations", "% of TSStep in each split's solve: " + " / ".join(SPLITS)]
+           "% of the run: Jacobian / KSP / factorizations", "% of the run in each split's solve: " + " / ".join(SPLITS)]
     print("| " + " | ".join(hdr) + " |\n|" + "---|" * len(hdr))
     for row in rows:
         print("| " + " | ".join(str(c) for c in row) + " |")

@@ -301,6 +301,8 @@ METHODS = [
       "snes_lag_preconditioner": "2", "snes_lag_preconditioner_persists": "1"}, None, None, True),
     ("bdf4-dsp", "TSBDF 4 + Newton, -ts_adapt_type dsp", {"ts_bdf_order": "4", "ts_adapt_type": "dsp"},
      None, None, True),
+    ("bdf3-1step", "TSBDF 3, one Newton step per time step (-snes_type ksponly)",
+     {"ts_bdf_order": "3", "snes_type": "ksponly"}, None, None, True),
     ("bdf4-1step", "TSBDF 4, one Newton step per time step (-snes_type ksponly)",
      {"ts_bdf_order": "4", "snes_type": "ksponly"}, None, None, True),
     ("bdfvar-1step", "TSBDF orders 1-5 by the order controller (prototype), -snes_type ksponly",
@@ -324,7 +326,7 @@ METHODS = [
 ]
 QUICK = ("bdf2", "bdf4", "bdf4-1step", "bdfvar-1step", "bdf4-1step-reuse", "bdfvar-1step-reuse",
          "rosw-ra34pw2", "rosw-rodaspr2")
-FULL_MODEL = ("bdf2", "bdf4", "bdf4-1step", "bdfvar-1step", "bdf4-1step-reuse", "bdfvar-1step-reuse",
+FULL_MODEL = ("bdf2", "bdf4", "bdf3-1step", "bdf4-1step", "bdfvar-1step", "bdf4-1step-reuse", "bdfvar-1step-reuse",
               "bdf4-2newton-reuse", "rosw-ra34pw2", "rosw-rodaspr2")
 FULL_MODEL_QUICK = ("bdf2", "bdf4-1step", "bdfvar-1step-reuse")
 TARGET_FULL = 4.0          # s, options/polarized.opts
@@ -456,12 +458,12 @@ def main(argv=None):
             for j, r in sorted(res.items()):
                 csv_rows.append({"N": N, "code": "petsccell", "method": m[0], "rtol": LADDER[j], "chosen": j == i,
                                  **{k: v for k, v in r.items() if np.isscalar(v)}})
-            if b is not None and (best is None or b["cpu_time"] < best[1]["cpu_time"]):
-                best = (m[0], b)
+            if b is not None and m[5] and (best is None or b["cpu_time"] < best[1]["cpu_time"]):
+                best = (m[0], b)          # (methods without records between steps do less: not compared)
         csv_rows.append({"N": N, "code": "reference", "rtol": ref_tol, "scipy_ref_vb": ref_s["final_vb"],
                          "petsccell_ref_vb": ref_c["final_vb"], "agree": agree})
         if best:
-            summary.append(f"N = {N}: scipy {bs['cpu_time']:.2f} s (rtol {LADDER[i_s]:g}); fastest petsccell method "
+            summary.append(f"N = {N}: scipy {bs['cpu_time']:.2f} s (rtol {LADDER[i_s]:g}); fastest petsccell method with records "
                            f"{best[0]} {best[1]['cpu_time']:.2f} s: t_scipy/t_petsccell = "
                            f"{bs['cpu_time'] / best[1]['cpu_time']:.2f}")
             log("  " + summary[-1] + f"  [{time.perf_counter() - t_start:.0f} s]")
