@@ -24,7 +24,7 @@ test: setup
 	$(PY) -m pytest -q -n 2
 
 # The main job stays the 1-D run until the 2-D experiment reaches the paper's migrating
-# state: today it stops at t = 9.84 min (docs/results.md, docs/reproduction.md Part 3).
+# state: today it runs away and stops at t = 7.80 min (docs/results.md, docs/reproduction.md Part 3).
 run: run-1d
 
 run-1d: setup

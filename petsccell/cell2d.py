@@ -386,14 +386,24 @@ class Cell2D(Model):
 
     def residual(self, t, U, Ud):
         st = self.stencil(U, Ud)
+        self.protocol(t, st, U)
         f = self.flow(st, U)
         rows = {"theta": self.actin_row(t, st, U, Ud, f)}
+        rows.update(self.species_rows(t, st, U, f))
         rows.update(self.integrin_rows(st, U, Ud, f))
         rows.update(self.flow_rows(st, U, f))
         rows["psi"] = self.contractility_row(st, U, f)
         edge, grows = self.edge_rows(st, U, Ud, f)
         rows.update(edge)
         return rows, grows
+
+    def protocol(self, t, st, U):
+        """Time-dependent stimuli set on the stencil before the flow (none here)."""
+
+    def species_rows(self, t, st, U, f):
+        """Rows of further transported species (none here: myosin is slaved to theta; the
+        full model adds its kinetics)."""
+        return {}
 
     # ------------------------------------------------------------ state ----
     def initial_fields(self):

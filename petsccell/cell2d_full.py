@@ -241,29 +241,23 @@ class Cell2DFull(Cell2D):
         eta = None if eta_t is None else eta_t[U.index]
         return actin.row(st, P, self.sc["theta"], f.w_v, cout, P.upwind_eps, eta)
 
-    def residual(self, t, U, Ud):
-        st = self.stencil(U, Ud)
+    def species_rows(self, t, st, U, f):
+        """Free and bound myosin (blocks.myosin) with the pulse protocol's myosin activation;
+        the polymerization stimulus of the pulse is set on the stencil before the flow
+        (``protocol``)."""
         P = self.P
-        extra = 0.0
-        if self.pulsing(t):                   # the pulse protocol: myosin activation, polymerization
-            region = self.pulse_region(U)
-            extra = P.pulse_rate * region
-            # the polymerization stimulus is switched on and off smoothly (sin^2 over the
-            # window): a box switch of the edge drive makes the edge's algebraic state jump at
-            # every sticky point of the region at once, and the step after the switch-off
-            # collapses (measured, docs/cell2d.md)
+        extra = P.pulse_rate * self.pulse_region(U) if self.pulsing(t) else 0.0
+        return myosin.rows(st, P, self.sc, P.a_max * U.C("theta"), f.w_cyt, f.w_v, extra, P.upwind_eps)
+
+    def protocol(self, t, st, U):
+        """The pulse protocol's polymerization stimulus, switched on and off smoothly (sin^2
+        over the window): a box switch of the edge drive makes the edge's algebraic state
+        jump at every sticky point of the region at once, and the step after the switch-off
+        collapses (measured, docs/cell2d.md)."""
+        if self.pulsing(t):
+            P = self.P
             w = np.sin(np.pi * (t - P.pulse_start) / P.pulse_duration) ** 2
-            st.stim = (P.pulse_poly * w) * region
-        f = self.flow(st, U)
-        rows = {"theta": self.actin_row(t, st, U, Ud, f)}
-        rows.update(myosin.rows(st, P, self.sc, P.a_max * U.C("theta"), f.w_cyt, f.w_v, extra,
-                                P.upwind_eps))
-        rows.update(self.integrin_rows(st, U, Ud, f))
-        rows.update(self.flow_rows(st, U, f))
-        rows["psi"] = self.contractility_row(st, U, f)
-        edge, grows = self.edge_rows(st, U, Ud, f)
-        rows.update(edge)
-        return rows, grows
+            st.stim = (P.pulse_poly * w) * self.pulse_region(U)
 
     # ------------------------------------------------------------ state ----
     def initial_fields(self):

@@ -99,3 +99,23 @@ def layout_and_array_residuals(dae, f, g, fd, gd, t=0.3):
     names = [fl.name for fl in m.FIELDS]
     rows, grows = m.residual(t, ArrayState(m.grid(), names, f, g), ArrayState(m.grid(), names, fd, gd))
     return X, Xd, got, rows, grows, names
+
+
+def assembled_natural(dae, X, Xd, t=0.3, shift=3.0):
+    """The assembled Jacobian dF/dU + shift dF/dU' at (X, Xd), dense on rank 0 (None
+    elsewhere), and the permutation from the DMDA order to the natural order
+    (``Jd[np.ix_(perm, perm)]`` compares with an ``ArrayDAE`` Jacobian).  Collective."""
+    from petsccell.fdcheck import dense_on_zero
+    J = dae.matrix().duplicate(copy=False)
+    dae.eval_jacobian(t, X, Xd, shift, J, check=True)
+    return dense_on_zero(J), dae.layout.natural_permutation()
+
+
+def fd_check_at(dae, f, g, fd, gd, t=0.3, shift=3.0):
+    """``fdcheck.check_jacobian`` of the core at the natural-order arrays (f, g) with time
+    derivatives (fd, gd): (analytic, finite-difference) dense on rank 0.  Collective."""
+    from petsccell.fdcheck import check_jacobian
+    X, Xd = dae.createGlobalVec(), dae.createGlobalVec()
+    dae.scatter(f, g, X)
+    dae.scatter(fd, gd, Xd)
+    return check_jacobian(dae, t, X, Xd, shift)

@@ -536,14 +536,10 @@ def _mpi_main(name):
         x = random_cell_state(m, A, np.random.default_rng(0))
         f, g = A.unpack(x)
         fd, gd = A.unpack(0.01 * np.random.default_rng(1).normal(size=A.n))
-        from helpers import layout_and_array_residuals
+        from helpers import assembled_natural, fd_check_at, layout_and_array_residuals
         X, Xd, got, rows, grows, names = layout_and_array_residuals(dae, f, g, fd, gd)
         # the assembled Jacobian (DMDA order) = the whole-array Dual Jacobian (natural order)
-        from petsccell.fdcheck import check_jacobian, dense_on_zero
-        J = dae.matrix().duplicate(copy=False)
-        dae.eval_jacobian(0.3, X, Xd, 3.0, J, check=True)
-        Jd = dense_on_zero(J)
-        perm = dae.layout.natural_permutation()
+        Jd, perm = assembled_natural(dae, X, Xd)
         # and finite differences of the core's residual on a smaller grid (edge, copy and
         # frame rows included)
         P2 = params.build({"model": "cell2d", "Nr": 4, "Nphi": 8, "noise_amp": 1e-2, "perturb_sym": 0.2})
@@ -551,10 +547,7 @@ def _mpi_main(name):
         A2 = ArrayDAE(dae2.model)
         f2, g2 = A2.unpack(random_cell_state(dae2.model, A2, np.random.default_rng(2)))
         fd2, gd2 = A2.unpack(0.01 * np.random.default_rng(3).normal(size=A2.n))
-        X2, Xd2 = dae2.createGlobalVec(), dae2.createGlobalVec()
-        dae2.scatter(f2, g2, X2)
-        dae2.scatter(fd2, gd2, Xd2)
-        res = check_jacobian(dae2, 0.3, X2, Xd2, 3.0)
+        res = fd_check_at(dae2, f2, g2, fd2, gd2)
         if rank == 0:
             gf, gg = got
             e = max(np.abs(gf[k] - rows[k]).max() / max(np.abs(rows[k]).max(), 1e-300) for k in names)

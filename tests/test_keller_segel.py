@@ -352,10 +352,9 @@ def _mpi_main(name):
     from petsc4py import PETSc
 
     from petsccell.dae import DAE
-    from petsccell.fdcheck import check_jacobian, dense_on_zero
     comm = PETSc.COMM_WORLD
     rank = comm.getRank()
-    from helpers import layout_and_array_residuals
+    from helpers import assembled_natural, fd_check_at, layout_and_array_residuals
     worst = 0.0
     for kw in ({}, {"area": "elastic", "k_area": 5.0, "A0": math.pi * 1.1**2}):
         m = ks.KellerSegel(6, 10, Z=Z, P=1.1 * ALPHA_C, gamma=GAMMA, mode=3, amp=0.1, frame_relax=0.5,
@@ -369,10 +368,7 @@ def _mpi_main(name):
         g = {"V_x": 0.3, "V_y": -0.2, "Pi": 1.1 * g["Pi"]}
         fd, gd = A.unpack(0.01 * np.random.default_rng(1).normal(size=A.n))
         X, Xd, got, rows, grows, names = layout_and_array_residuals(dae, f, g, fd, gd)
-        J = dae.matrix().duplicate(copy=False)
-        dae.eval_jacobian(0.3, X, Xd, 3.0, J, check=True)
-        Jd = dense_on_zero(J)
-        perm = dae.layout.natural_permutation()
+        Jd, perm = assembled_natural(dae, X, Xd)
         # central FD of the core's residual on a smaller grid (4 x 8), the multiplier reading
         # (the elastic Pi row is covered by the equality with the array Jacobian, itself
         # checked against FD in test_jacobian_exact)
@@ -385,10 +381,7 @@ def _mpi_main(name):
             f2["mS"] = f2["mS"] * (1 + 0.2 * rng.uniform(-1, 1, f2["mS"].shape))
             g2 = {"V_x": 0.3, "V_y": -0.2, "Pi": 1.1 * g2["Pi"]}
             fd2, gd2 = A2.unpack(0.01 * np.random.default_rng(3).normal(size=A2.n))
-            X2, Xd2 = dae2.createGlobalVec(), dae2.createGlobalVec()
-            dae2.scatter(f2, g2, X2)
-            dae2.scatter(fd2, gd2, Xd2)
-            res = check_jacobian(dae2, 0.3, X2, Xd2, 3.0)
+            res = fd_check_at(dae2, f2, g2, fd2, gd2)
         if rank == 0:
             gf, gg = got
             e = max(np.abs(gf[k] - rows[k]).max() / max(np.abs(rows[k]).max(), 1e-300) for k in names)

@@ -420,3 +420,46 @@ def test_full_experiment_numbers_of_a_made_up_resting_state():
     assert r["argmax_csa_um"] == pytest.approx(x[np.argmin(np.abs(x - 3.0))]) and r["centripetal"] is True
     d.fields["v"] = -d.fields["v"]                                          # centrifugal
     assert resting_numbers(d)["centripetal"] is False and r["V_left"] == 0.4
+
+
+def test_cell2d_table_reads_what_it_quotes(tmp_path):
+    """runs/cell2d_table.py's reader on a synthetic run file with known values: ring means,
+    the front/rear edge cells along V (V along -y: the front column is phi = -pi/2), the
+    radius range about the centroid, and the crossing times, log-linear between records
+    (exact for |V| = 1e-4 e^t: 1e-3 at ln 10, 1e-2 at ln 100)."""
+    import h5py
+
+    from petsccell.studies import cell2d_table
+    Nr, Nphi = 4, 8
+    phi = 2 * np.pi * (np.arange(Nphi) + 0.5) / Nphi - np.pi
+    t = np.linspace(0.0, 6.0, 13)
+    speed = 1e-4 * np.exp(t)
+    path = tmp_path / "synthetic.h5"
+    with h5py.File(path, "w") as f:
+        f["t"] = t
+        f["grid/phi"] = phi
+        th = np.broadcast_to(np.linspace(0.2, 0.1, Nr)[:, None] + 0.01 * np.sin(phi)[None, :], (13, Nr, Nphi))
+        f["fields/theta"] = th
+        for n, v in (("c_sa", 100.0), ("c_a", 10.0), ("p", 1.0), ("v_y", 0.0)):
+            f["fields/" + n] = np.full((13, Nr, Nphi), v)
+        f["fields/v_x"] = np.zeros((13, Nr, Nphi))
+        f["globals/V"] = np.stack([np.zeros(13), -speed], axis=1)
+        f["centroid"] = np.tile([1.0, 2.0], (13, 1))
+        R = 6.0 + 0.5 * np.cos(phi)
+        f["edge"] = np.broadcast_to(np.stack([1.0 + R * np.cos(phi), 2.0 + R * np.sin(phi)], axis=1), (13, Nphi, 2))
+        f["observables/speed"] = speed
+        f["observables/area"] = np.full(13, 113.0)
+        f["diagnostics/force_balance_rel"] = np.full(13, 1e-9)
+    with h5py.File(path, "r") as f:
+        r = cell2d_table.record(f, 12)
+    jf = int(np.argmin(np.abs(phi + np.pi / 2)))
+    jr = int(np.argmin(np.abs(phi - np.pi / 2)))
+    assert r["theta"] == pytest.approx((0.2, 0.1), abs=1e-15)
+    assert r["front_rear_theta"] == pytest.approx((0.1 + 0.01 * np.sin(phi[jf]), 0.1 + 0.01 * np.sin(phi[jr])))
+    assert r["R"] == pytest.approx((6.0 + 0.5 * np.cos(phi).min(), 6.0 + 0.5 * np.cos(phi).max()))
+    assert r["speed"] == pytest.approx(speed[-1])
+    c = cell2d_table.crossing_times(t, speed)
+    assert c[0] == pytest.approx(np.log(10.0), rel=1e-12) and c[1] == pytest.approx(np.log(100.0), rel=1e-12)
+    assert np.isnan(c[2]) or c[2] == pytest.approx(np.log(1000.0), rel=1e-12)
+    out = cell2d_table.table(str(path), [0.0, 6.0])
+    assert out.count("\n| ") == 2 and "2.303 / 4.605" in out      # two rows (t = 0, 6)

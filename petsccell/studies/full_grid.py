@@ -1,12 +1,7 @@
 """Grid convergence of the full model: resting V at the tips and the migrating v_b.
 
-    .venv/bin/python runs/full_grid.py [--Ns 50 100 200 400 800] [--jobs 2]
-
-Runs options/symmetric.opts and options/polarized.opts at each N (uniform grid) into
-runs/full_grid/<case>_N<N>.h5 (reused while the configuration is unchanged; --fresh re-runs)
-and prints a markdown table with the observed convergence order p = log2(|e_{N/2}|/|e_N|)
-from successive differences; wall = the run's own wall time (its stats).  Writes
-runs/full_grid.csv.
+The computations of ``runs/full_grid.py`` (its docstring: the command line, what each
+part computes and where it writes); ``main`` is that command line.
 """
 from __future__ import annotations
 

@@ -1,15 +1,7 @@
 """What each reading of the full model gives (Sec. 4.2): resting state and migration.
 
-    .venv/bin/python runs/full_readings.py [--N 400] [--jobs 2] [--fresh]
-
-For every reading variant (one change from the experiments' set, options/full.opts) two
-runs: (1) rest: the unpolarized initial condition for 400 min, then a small one-sided
-F-actin perturbation (amplitude 0.02) and 600 min more: does it return to rest (the
-growth rate of |v_b| after the perturbation says whether the resting state is stable);
-(2) migration: from the migrating state of runs/full/polarized.h5 (run
-runs/full_experiments.py first) for 600 min: does a migrating state persist, and at what
-speed.  Run files in runs/full_readings/ (reused while the configuration is unchanged);
-prints a markdown table; writes runs/full_readings.csv (wall = the run's own wall time).
+The computations of ``runs/full_readings.py`` (its docstring: the command line, what each
+part computes and where it writes); ``main`` is that command line.
 """
 from __future__ import annotations
 

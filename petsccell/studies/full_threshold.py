@@ -1,17 +1,7 @@
 """The myosin-pulse threshold explained by the unstable polarized branch (Fig. PolStab).
 
-    .venv/bin/python runs/full_threshold.py [--mu 5.44] [--N 400]
-
-Inside the bistable window of the subcritical pitchfork (runs/full_branches.py mu:
-mu_c < mu < mu_f) the resting state and a migrating state are both stable, separated by
-the unstable (saddle) polarized branch between them.  ``main``
-  1. computes the three steady states at ``mu`` (rest, saddle, migrating) by continuation
-     from the migrating state of options/polarized.opts, with their eigenvalues;
-  2. starts two transients at the saddle displaced by +-eps along its unstable
-     eigenvector: one returns to rest, the other migrates (the separatrix);
-  3. applies myosin pulses of increasing rate to the resting state (0.5 min, left
-     quarter, as in Fig. PolStab) and reports which of them switch to migration.
-Writes runs/full_threshold/threshold.png and prints a markdown report (``main``).
+The computations of ``runs/full_threshold.py`` (its docstring: the command line, what each
+part computes and where it writes); ``main`` is that command line.
 """
 from __future__ import annotations
 

@@ -2,11 +2,8 @@
 item 15): a transient value at its time, and the steady state it tends to from the direct
 steady solver with its leading eigenvalues.
 
-    .venv/bin/python runs/quoted_states.py [--Ns 200 400]
-
-For each case: the transient run of the options file (petsccell run), then `petsccell solve`
-from its last record (Newton on the travelling-wave equations, shift-invert Arnoldi for the
-rightmost eigenvalues).  Writes runs/quoted_states/*.h5 and runs/quoted_states.md.
+The computations of ``runs/quoted_states.py`` (its docstring: the command line, what each
+part computes and where it writes); ``main`` is that command line.
 """
 from __future__ import annotations
 
