@@ -242,6 +242,27 @@ class Pattern:
 
 
 # ======================================================================= arrays ====
+def coo_lu(n, r, c, v, ordering=None, package=None):
+    """A set-up sparse LU (one rank) of the n x n COO matrix (r, c, v), duplicates summed:
+    (KSP, Mat); ``ordering`` a PETSc factor ordering, ``package`` a factor package (MUMPS
+    pivots, for rows with zero diagonals)."""
+    A = PETSc.Mat().createAIJ([n, n], comm=PETSc.COMM_SELF)
+    A.setPreallocationCOO(np.asarray(r).astype(PETSc.IntType), np.asarray(c).astype(PETSc.IntType))
+    A.setValuesCOO(v, addv=PETSc.InsertMode.ADD_VALUES)
+    A.assemble()
+    ksp = PETSc.KSP().create(comm=PETSc.COMM_SELF)
+    ksp.setOperators(A)
+    ksp.setType("preonly")
+    pc = ksp.getPC()
+    pc.setType("lu")
+    if ordering:
+        pc.setFactorOrdering(ordering)
+    if package:
+        pc.setFactorSolverType(package)
+    ksp.setUp()
+    return ksp, A
+
+
 class ArrayDAE:
     """A model's residual and exact Jacobian over natural-order arrays (every point owned,
     no PETSc DMDA; ``layout.ArrayLayout``): the unknown vector is the fields in (point,
@@ -363,20 +384,9 @@ class ArrayDAE:
             r = np.concatenate([r, idx])
             c = np.concatenate([c, idx])
             v = np.concatenate([v, np.ones(len(idx))])
-        A = PETSc.Mat().createAIJ([self.n, self.n], comm=PETSc.COMM_SELF)
-        A.setPreallocationCOO(r.astype(PETSc.IntType), c.astype(PETSc.IntType))
-        A.setValuesCOO(v, addv=PETSc.InsertMode.ADD_VALUES)
-        A.assemble()
-        ksp = PETSc.KSP().create(comm=PETSc.COMM_SELF)
-        ksp.setOperators(A)
-        ksp.setType("preonly")
-        pc = ksp.getPC()
-        pc.setType("lu")
         # the natural order is banded (bandwidth ~ the points of the last dim times the
         # fields): cheapest for small grids
-        pc.setFactorOrdering("natural" if self.n < 6000 else "nd")
-        ksp.setUp()
-        return ksp, A
+        return coo_lu(self.n, r, c, v, ordering="natural" if self.n < 6000 else "nd")
 
     @staticmethod
     def _solve(ksp, A, b):

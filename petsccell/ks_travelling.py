@@ -6,9 +6,8 @@ core) supersedes it; it is kept to measure the branch P(V) near the onset agains
 from __future__ import annotations
 
 import numpy as np
-from petsc4py import PETSc
 
-from .arraycore import ArrayDAE
+from .arraycore import ArrayDAE, coo_lu
 from .keller_segel import critical_activity, onset_profile
 
 
@@ -17,17 +16,7 @@ def _lu_solve(r, c, v, b):
     n = len(b)
     d = np.arange(n)             # explicit (zero) diagonal: the constraint rows have none
     r, c, v = np.concatenate([r, d]), np.concatenate([c, d]), np.concatenate([v, np.zeros(n)])
-    A = PETSc.Mat().createAIJ([n, n], comm=PETSc.COMM_SELF)
-    A.setPreallocationCOO(r.astype(PETSc.IntType), c.astype(PETSc.IntType))
-    A.setValuesCOO(v, addv=PETSc.InsertMode.ADD_VALUES)
-    A.assemble()
-    ksp = PETSc.KSP().create(comm=PETSc.COMM_SELF)
-    ksp.setOperators(A)
-    ksp.setType("preonly")
-    pc = ksp.getPC()
-    pc.setType("lu")
-    pc.setFactorSolverType("mumps")      # pivoting: zero diagonals in the constraint rows
-    ksp.setUp()
+    ksp, A = coo_lu(n, r, c, v, package="mumps")      # pivoting: zero diagonals in the constraint rows
     x, y = A.createVecs()
     y.setArray(b)
     ksp.solve(y, x)
