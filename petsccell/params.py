@@ -266,7 +266,8 @@ PARAMS = [
     Param("sweep_save", False, "", "keep each point's run file (points/<i>.h5)", kind="bool", group="sweep"),
     # --- `petsccell continue` ------------------------------------------------------
     Param("cont_param", "", "", "continuation parameter (e.g. Adh0, Arp0, mu)", kind="str", group="continuation"),
-    Param("cont_to", 0.0, "", "end value of the continuation parameter", bounds="any", group="continuation"),
+    Param("cont_to", 0.0, "(param's)", "end value of the continuation parameter, in the unit of -cell_cont_param",
+          bounds="any", group="continuation"),
     Param("cont_log", False, "", "continue in log10 of the parameter", kind="bool", group="continuation"),
     Param("cont_ds", 0.05, "1", "initial arclength step (scaled norm)", bounds="pos", group="continuation"),
     Param("cont_ds_max", 0.5, "1", "largest arclength step", bounds="pos", group="continuation"),
@@ -278,8 +279,9 @@ PARAMS = [
     Param("tw_guess", "run", "", "2-D solve: start from the run state (restart, else the model's initial state) "
           "or from the radial state plus a multiple of its rightmost n = 1 mode (eig)", kind="str",
           group="continuation", choices=("run", "eig")),
-    Param("tw_speed", 0.0, "", "2-D: speed of the first travelling wave of a branch switch, and of the "
-          "-cell_tw_guess eig start (0: 2 % of the model's velocity scale)", group="continuation"),
+    Param("tw_speed", 0.0, "um/min", "2-D: speed of the first travelling wave of a branch switch, and of the "
+          "-cell_tw_guess eig start (0: 2 % of the model's velocity scale; keller_segel: nondimensional)",
+          group="continuation"),
     # --- `petsccell convergence` ---------------------------------------------------
     Param("refine", "", "", "cell numbers of the space refinement series, e.g. 100,200,400,800", kind="str",
           group="convergence"),

@@ -133,6 +133,7 @@ def test_help_lists_every_option_with_unit_and_default():
     txt = params.help_text()
     for p in params.PARAMS:
         line = next(l for l in txt.splitlines() if l.strip().startswith(f"-cell_{p.name} "))
+        assert p.unit or p.kind != "real", f"-cell_{p.name}: a real value without a unit ('1' if dimensionless)"
         if p.unit:
             assert f"[{p.unit}]" in line, p.name
     lines = txt.splitlines()
