@@ -106,9 +106,7 @@ def grid_problem(shape, periodic, width, size):
 def _check_grid(P):
     """Exit 2 (ParamError) for a grid the DMDA cannot lay out on this number of ranks, or
     too large for PETSc's 32-bit indices; before any PETSc object of the run is made."""
-    from petsc4py import PETSc
-    from . import params
-    from .models import MODELS
+    from petsc4py import PETSc       # (PETSc starts at its first import: after petsc4py.init)
     cls = MODELS.get(P.model)
     if cls is None:
         return
@@ -359,7 +357,7 @@ def _steady_commands(cmd, P, argv, rank):
             run_convergence(P, argv)
         else:
             from .branches import check_continuation, continue_branch, solve_steady   # (after init)
-            from .branches2d import continue_2d, is_2d, solve_2d
+            from .branches2d import continue_2d, is_2d, solve_2d       # (after init)
             if is_2d(P):          # the 2-D models: steady states in the centroid frame, travelling waves
                 if cmd == "continue":
                     check_continuation(P)
@@ -382,8 +380,7 @@ def _dry_setup(P):
     that nothing read (misspelled) or bad option values: before `solve`'s transient,
     `convergence`'s first member or `continue`'s branch, and also when a restart makes the
     transient unnecessary (its -ts_* options are then read here, so a misspelling shows)."""
-    from petsc4py import PETSc
-    from . import params
+    from petsc4py import PETSc       # (PETSc modules: after petsc4py.init)
     from .run import Simulation, bad_input
     Q = params.with_values(P, output="", plot=False, progress=0.0)
     try:

@@ -268,7 +268,6 @@ def figure_metadata(run_id, source, figure):
     """Metadata for matplotlib's savefig of ``figure`` by its type: PNG text chunks, PDF
     info ('Subject': 'petsccell run <id>'), SVG Dublin Core ('Description'); None for
     another type."""
-    from . import __version__
     ext = os.path.splitext(str(figure))[1].lower()
     if ext == ".png":
         return png_metadata(run_id, source)

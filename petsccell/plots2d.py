@@ -29,6 +29,7 @@ import os
 import numpy as np
 
 from .files import figure_metadata, h5_owner, open_run
+from .models import MODELS
 
 LABELS = {"theta": r"$\theta$ (F-actin volume fraction)", "c_sa": r"$c_{sa}$ [1/$\mu$m$^2$]",
           "c_a": r"$c_a$ [1/$\mu$m$^2$]", "c_s": r"$c_s$ [1/$\mu$m$^2$]", "c_f": r"$c_f$ [1/$\mu$m$^2$]",
@@ -50,7 +51,6 @@ def panels_of(f):
     name = name.decode() if isinstance(name, bytes) else str(name)
     if not name and "signature" in f.attrs:
         name = json.loads(f.attrs["signature"]).get("model", "")
-    from .models import MODELS
     cls = MODELS.get(name)
     panels = getattr(cls, "PANELS", DEFAULT_PANELS) if cls is not None else DEFAULT_PANELS
     return tuple(p for p in panels if dataset(p) in f) or DEFAULT_PANELS

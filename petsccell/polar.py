@@ -51,6 +51,7 @@ from . import ad
 from .ad import where
 from .fields import Field, Global
 from .layout import Grid2D
+from .model import SteadyPhase
 
 TWO_PI = 2.0 * np.pi
 
@@ -716,7 +717,6 @@ def steady_phase(pg, length, vectors=(), path=None, invariants=None, quiet=None,
                  relax=0.0, multipliers=None, param=""):
     """The ``model.SteadyPhase`` of a model on the polar map: the first moment as the
     translation condition (scaled by length^3), the rigid rotation ``RateState``."""
-    from .model import SteadyPhase
     path = dict(path or {})
     return SteadyPhase(frame=tuple(frame), translation=moment_rows(pg, float(length) ** 3),
                        rotation=lambda U, omega: RateState(U, pg, omega, vectors, frame, path),

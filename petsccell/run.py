@@ -28,7 +28,7 @@ from . import params as prm
 from .dae import make
 from .defaults import TS_DEFAULTS
 from .options import OptionsManager
-from .output import RunWriter, read_record
+from .output import RunWriter, human_bytes, read_record, record_bytes, static_bytes
 
 
 class SimulationError(RuntimeError):
@@ -337,7 +337,6 @@ class Simulation:
         """At most MAX_RECORDS output records (a tiny -cell_output_dt would write for ever),
         and an output file of at most -cell_output_max_gb: the projected size (records x
         bytes per record, ``output.record_bytes``) is kept in ``projected_bytes``."""
-        from .output import human_bytes, record_bytes, static_bytes
         span = ts.getMaxTime() - ts.getTime()
         n = span / self.P.output_dt if span > 0 else 0.0
         if n > MAX_RECORDS:

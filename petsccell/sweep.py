@@ -29,7 +29,7 @@ import time
 import numpy as np
 from petsc4py import PETSc
 
-from . import files
+from . import __version__, files
 from . import params as prm
 from .continuation import ContinuationError, SteadySolver, steady_model_from
 from .files import config_hash, png_metadata
@@ -298,7 +298,6 @@ ID_COLUMNS = ["run_id", "sweep_run_id"]    # the point's run id (its key), the s
 def write_tables(out, P, rows, argv):
     """sweep.csv, sweep.h5 and sweep.png of the rows, each with the sweep's run id
     (``sweep_run_id``: the hash of the points' run ids) and every point's run id."""
-    from . import __version__
     cols = columns(rows)
     head = next((r["headline"] for r in rows if r.get("headline")), "headline")
     flat = [_flat(r) for r in rows]
