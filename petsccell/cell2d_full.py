@@ -302,6 +302,16 @@ class Cell2DFull(Cell2D):
         z = self.P.edge_drag
         return -z * vt * ell * tx, -z * vt * ell * ty
 
+    def steady_phase(self):
+        """As cell2d's (petsccell.travelling), plus the smooth upwind flux of width 1e-9 um/min
+        when the model's is exact (-cell_upwind_eps 0): at the rest state the substrate-carried
+        integrins have zero face fluxes, where the exact upwind flux is not differentiable
+        (docs/cell2d.md, "smooth upwind"); the steady solver, its Arnoldi and rest2d.angular_rates
+        then see one linearization, (c_left + c_right)/2 at w = 0 (the residual changes by O(eps))."""
+        ph = super().steady_phase()
+        ph.quiet["upwind_eps"] = self.P.upwind_eps or 1e-9
+        return ph
+
     def observables(self, f, g):
         o = super().observables(f, g)
         P = self.P

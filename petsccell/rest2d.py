@@ -87,9 +87,11 @@ def angular_rates(A, x, ns, k=1, eps=1e-9):
         Q = copy.copy(A.model.P)
         Q.upwind_eps = float(eps)
         A = ArrayDAE(type(A.model)(Q))
+    ph = A.model.steady_phase()
+    vec = tuple(ph.vectors) if ph is not None else ()
     out = {}
     for n in ns:
-        Am, Bm, _ = A.mode_matrices(0.0, x, n)
+        Am, Bm, _ = A.mode_matrices(0.0, x, n, vector=vec)
         out[n] = mode_rates(Am, Bm)[0][:k]
     return out
 

@@ -103,6 +103,32 @@ class WaveDAE(DAE):
         super().__init__(model, comm, steady=True)
         self.phase_targets = {g: 0.0 for g in list(ph.invariants) + list(ph.path) + list(ph.multipliers)}
         self._ph = (None, None)
+        self._init_base = None
+
+    # The conserved totals follow the parameters through the model's initial state: a
+    # parameter that sets an initial content (cell2d_full's m_f0: m_f = m_f0, m_b = m_b*)
+    # moves the total by the change of the initial state's total (the start state's total
+    # otherwise, ``set_targets``), so a steady state at m_f0 is the one rest2d.rest_state
+    # reaches from the initial state at m_f0.
+    @property
+    def model(self):
+        return self._model
+
+    @model.setter
+    def model(self, m):
+        old = getattr(self, "_model", None)
+        self._model = m
+        if old is not None and m is not old and self.conserved and self._init_base is not None:
+            base, init0 = self._init_base
+            now = self._initial_totals()
+            self.targets = {k: base[k] + now[k] - init0[k] for k in base}
+
+    def _initial_totals(self):
+        X0 = self.createGlobalVec()
+        self.initial_state(X0)
+        out = self.conserved_totals(X0)
+        X0.destroy()
+        return out
 
     # the model may be replaced by set_param (continuation): its phase with it
     def phase(self):
@@ -151,6 +177,7 @@ class WaveDAE(DAE):
         for g in ph.path:
             self.phase_targets[g] = gv[g]
         self.targets = self.conserved_totals(X)
+        self._init_base = (dict(self.targets), self._initial_totals()) if self.conserved else None
 
     def transient(self):
         """The model's transient DAE (same parameters, quiet), for stability and runs."""
