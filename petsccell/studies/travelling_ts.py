@@ -36,7 +36,7 @@ def main():
         st = f[f"wave/states/{i}"]
         fn = {key: st["fields"][key][()] for key in st["fields"]}
         gn = dict(st.attrs)
-    P = params.from_options(params.TokenOptions(opts + [f"-cell_{name}", f"{lam:.15g}", "-cell_noise_amp", "0"]))
+    P = params.from_tokens(opts + [f"-cell_{name}", f"{lam:.15g}", "-cell_noise_amp", "0"])
     w = WaveDAE(MODELS[P.model](P), PETSc.COMM_SELF, rotation=True)
     tm = w.transient()
     X = tm.createGlobalVec()
