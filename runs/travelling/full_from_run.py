@@ -4,7 +4,7 @@ record's and m_f0 free (WaveSolver.solve_at_speed), then (optionally) natural st
 run's m_f0 at fixed parameters; each wave classified; --out writes the wave as a run file (a
 -cell_restart for `petsccell continue`).  Steady states of the steady solver (MUMPS LU), 1 rank.
 
-    OMP_NUM_THREADS=1 .venv/bin/python runs/travelling/full_from_run.py RUN.h5 NR NPHI M_F0 [--out W.h5]"""
+    OMP_NUM_THREADS=1 .venv/bin/python runs/travelling/full_from_run.py RUN.h5 NR NPHI M_F0 [--speeds V1,V2,...] [--back] [--out W.h5]"""
 import sys
 import time
 
@@ -47,8 +47,11 @@ def main():
     Y = transfer(tm, Xr, w)
     print(f"guess: the last record of {run} (|V| = {V0:.6g}, rotated by {ang:+.3g} rad)", flush=True)
     S = WaveSolver(w, param="m_f0", max_it=40)
-    p = S.solve_at_speed(Y, V0)
-    show("wave at the record's speed", S, p, t0)
+    speeds = [float(v) for v in a[a.index("--speeds") + 1].split(",")] if "--speeds" in a else [V0]
+    for V in speeds:                   # each from the previous wave
+        p = S.solve_at_speed(Y, V)
+        show(f"wave at speed {V:g}", S, p, t0)
+        Y = p.X.copy()
     if "--back" in a:
         import numpy as np
         pts = S.natural(p.X, list(np.linspace(p.lam, mf, 4)))
