@@ -91,3 +91,34 @@ def test_conserved_total_follows_m_f0():
     d = p2.X.copy()
     d.axpy(-1.0, p3.X)
     assert d.norm() < 1e-7 * p3.X.norm()
+
+
+def test_branch_point_is_where_the_dense_n1_block_is_neutral_and_the_branch_subcritical():
+    """8 x 16: the branch point located by the secant on radial solves and the restricted
+    Arnoldi (travelling.locate_crossing) is where the independent dense n = 1 block of
+    rest2d.angular_rates has a zero rate (|rate| / (d rate/dm_f0) < 1e-4 uM; the rates at the
+    bracket are -3e-4, +7e-4/min); the
+    first waves (speed held, m_f0 free) lie below it (subcritical) with omega = 0."""
+    from petsccell.travelling import locate_crossing, wave_start
+    w, S, _ = radial(make(2.2)(8, 16), param="m_f0")
+    X = w.createGlobalVec()
+    w.initial_state(X)
+    pts = []
+    for lam in (2.2, 2.4):
+        S.set_param(lam)
+        S.newton(X)
+        pts.append(S.classify(S.point(X.copy(), 0)))
+    assert pts[0].indicators["eig_n1"] < -1e-4 and pts[1].indicators["eig_n1"] > 1e-4
+    lam_c, pc, vec, slope = locate_crossing(S, *pts)
+    assert 2.2 < lam_c < 2.4 and slope > 0
+    tm = S._transient_model()
+    tm.set_param("m_f0", lam_c)
+    Xt = transfer(w, pc.X, tm)
+    f, g = tm.gather(Xt)
+    arr = ArrayDAE(tm.model)
+    r = angular_rates(arr, arr.pack(f, g), [1])[1][0]
+    assert abs(r) / slope < 1e-4, (r, slope)        # the branch point to 1e-4 uM (measured 3e-5)
+    SW, first = wave_start(S.m.model, pc.X, S.m, tm, vec, lam_c, "m_f0", [5e-4, 1e-3])
+    vec.destroy()
+    assert all(q.lam < lam_c - 1e-3 for q in first), [q.lam for q in first]
+    assert all(abs(q.indicators["omega"]) < 1e-12 for q in first)
