@@ -465,11 +465,21 @@ class ArrayDAE:
                 return name, ks
         return None
 
-    def mode_rows(self, n, vector=(), idx=None):
+    def field_vectors(self):
+        """The pairs (x, y) of Cartesian components of the model's vector fields
+        (``Field.vector``, in declaration order)."""
+        groups = {}
+        for f in self.model.FIELDS:
+            if f.vector:
+                groups.setdefault(f.vector, []).append(f.name)
+        return tuple(tuple(v) for v in groups.values() if len(v) == 2)
+
+    def mode_rows(self, n, vector=None, idx=None):
         """The basis of angular Fourier mode n along the periodic dim (complex,
         orthonormal): one column per (row r of the other dims, field), e^{i n phi_j}/sqrt N
         with phi_j = (j + 1/2) 2 pi/N, a pair of Cartesian fields (vx, vy) in ``vector``
-        represented by its polar components (v_r, v_phi) e^{i n phi}; for n = +-1 the frame
+        (default: the model's vector fields, ``field_vectors``; scalars otherwise, for which
+        the mode is not an invariant subspace) represented by its polar components (v_r, v_phi) e^{i n phi}; for n = +-1 the frame
         column (V_x, V_y) = (1, +-i)/sqrt 2 is appended (the first vector pair of globals).
         Returned as at most two (column, value) pairs per unknown: (ca, va, cb, vb) arrays
         over the unknowns ``idx`` (default all; column -1 = none), and the labels (r,
@@ -481,6 +491,7 @@ class ArrayDAE:
         nrest = int(np.prod(rest))
         nf = self.nf
         idx = np.arange(self.n) if idx is None else np.asarray(idx)
+        vector = self.field_vectors() if vector is None else vector
         phi = (np.arange(N1) + 0.5) * 2.0 * np.pi / N1
         e = np.exp(1j * n * phi) / np.sqrt(N1)
         ncol = nrest * nf
@@ -515,7 +526,7 @@ class ArrayDAE:
                 ca[sel], va[sel] = ncol, val
         return (ca, va, cb, vb), labels
 
-    def mode_basis(self, n, vector=()):
+    def mode_basis(self, n, vector=None):
         """The basis of ``mode_rows`` as a dense matrix (unknowns x columns; small grids)."""
         (ca, va, cb, vb), labels = self.mode_rows(n, vector)
         Pm = np.zeros((self.n, len(labels)), dtype=complex)
@@ -524,7 +535,7 @@ class ArrayDAE:
             Pm[np.flatnonzero(ok), c[ok]] += v[ok]
         return Pm, labels
 
-    def mode_matrices(self, t, x, n, vector=()):
+    def mode_matrices(self, t, x, n, vector=None):
         """(A, B, labels) of the linearization restricted to angular mode n at a
         rotation-invariant state x: A = P^H J_U P, B = P^H J_Udot P with P the mode basis
         (exactly block-diagonal by symmetry, so only the rows at j = 0 of the periodic dim

@@ -21,8 +21,13 @@ import numpy as np
 from petsc4py import PETSc
 
 from . import params as prm
+from .branches import STEADY_GROUPS, _claim, _write_state, draw_branch
 from .continuation import ContinuationError
 from .dae import make
+from .files import png_metadata
+from .model import Model
+from .models import MODELS
+from .output import read_state
 from .travelling import (WaveDAE, WaveSolver, branch_type, locate_crossing, radial_guess, rotated,
                          spectrum, leading_of_mode, transfer, wave_start)
 
@@ -34,8 +39,6 @@ def _say(*a):
 
 def is_2d(P):
     """True if the model of P declares a steady mode in a moving frame (``steady_phase``)."""
-    from .model import Model
-    from .models import MODELS
     return MODELS[P.model].steady_phase is not Model.steady_phase
 
 
@@ -44,7 +47,6 @@ def start(P):
     m = make(P, PETSc.COMM_WORLD)
     X = m.createGlobalVec()
     if P.restart:
-        from .output import read_state
         f, g = read_state(P.restart, m, P.restart_time)
         m.scatter(f, g, X)
         _say(f"start: the record at t = {P.restart_time:g} of {P.restart}" if P.restart_time >= 0
@@ -74,7 +76,6 @@ def _eig_text(p):
 
 
 def solve_2d(P, argv):
-    from .branches import STEADY_GROUPS, _claim, _write_state
     t0 = time.perf_counter()
     out = P.output or os.path.join("runs", f"steady_{P.model}.h5")
     run_id, cfg = _claim([out], P, "solve", STEADY_GROUPS)
@@ -145,7 +146,6 @@ def solve_2d(P, argv):
 def continue_2d(P, argv):
     """Radial branch from the start state to -cell_cont_to, its n = 1 branch point, the
     travelling-wave branch from there (module header)."""
-    from .branches import STEADY_GROUPS, _claim
     name = P.cont_param
     t0 = time.perf_counter()
     stem = P.cont_out or os.path.join("runs", f"cont_{name}")
@@ -318,7 +318,6 @@ def plot_branches(png, name, radial, wave, folds, info, model, run_id=""):
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
-    from .branches import draw_branch
     ph = model.steady_phase()
     show = [s for s in ph.show][:2]
     chosen = [q for q in (wave[:1] + wave[len(wave) // 2: len(wave) // 2 + 1] + wave[-1:])
@@ -357,6 +356,5 @@ def plot_branches(png, name, radial, wave, folds, info, model, run_id=""):
             a.annotate("", xy=(0.95, 0.05), xytext=(0.75, 0.05), xycoords="axes fraction",
                        arrowprops=dict(arrowstyle="->"))
     fig.tight_layout()
-    from .files import png_metadata
     fig.savefig(png, dpi=110, metadata=png_metadata(run_id, os.path.splitext(png)[0] + ".h5"))
     plt.close(fig)

@@ -139,8 +139,8 @@ class Cell2D(Model):
 
     name = "cell2d"
     FIELDS = (THETA, *integrins.FIELDS,
-              Field("v_x", "um/min", "network velocity, x (lab frame)", kind="algebraic", split="flow"),
-              Field("v_y", "um/min", "network velocity, y (lab frame)", kind="algebraic", split="flow"),
+              Field("v_x", "um/min", "network velocity, x (lab frame)", kind="algebraic", split="flow", vector="v"),
+              Field("v_y", "um/min", "network velocity, y (lab frame)", kind="algebraic", split="flow", vector="v"),
               Field("p", "Pa", "effective pressure", kind="algebraic", split="flow"),
               Field("pb", "Pa", "edge pressure (outer row; inert elsewhere)", kind="algebraic", split="flow"),
               Field("psi", "Pa", "contractile stress (bound myosin; smoothed over l_m: -cell_myosin2d)",

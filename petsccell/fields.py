@@ -17,6 +17,8 @@ class Field:
     loc: str = "cell"             # a location of the model's grid: 1-D "cell" (N) | "face" (N+1); 2-D "cell"
     kind: str = "differential"    # "differential" (has d/dt) | "algebraic"
     split: str = ""               # fieldsplit group (defaults to the field name)
+    vector: str = ""              # Cartesian component (x, then y) of this vector field (2-D: v): it
+    #                               rotates with the grid (angular modes, rotations of a state)
 
     @property
     def group(self) -> str:

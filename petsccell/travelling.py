@@ -36,12 +36,14 @@ import math
 import numpy as np
 from petsc4py import PETSc
 
-from . import ad
+from . import ad, params, solvers
 from .ad import where
 from .continuation import ContinuationError, SteadySolver
 from .dae import DAE
 from .fields import Global
 from .options import OptionsManager
+from .polar import angular_spectrum, rotate_fields
+from .stability import rightmost_eigenvalues
 
 DIRECT = {"ksp_type": "preonly", "pc_type": "lu", "pc_factor_mat_solver_type": "mumps"}
 
@@ -78,7 +80,6 @@ def quiet_model(model):
         raise ValueError(f"model '{model.name}' declares no steady mode in a moving frame (Model.steady_phase)")
     want = dict(ph.quiet, solver="direct")
     if model.P is not None and not all(getattr(model.P, k, v) == v for k, v in want.items()):
-        from . import params
         model = model.with_params(params.with_values(model.P, **want))
     model.solver_hint = "direct"
     return model
@@ -103,6 +104,32 @@ class WaveDAE(DAE):
         super().__init__(model, comm, steady=True)
         self.phase_targets = {g: 0.0 for g in list(ph.invariants) + list(ph.path) + list(ph.multipliers)}
         self._ph = (None, None)
+        self._init_base = None
+
+    # The conserved totals follow the parameters through the model's initial state: a
+    # parameter that sets an initial content (cell2d_full's m_f0: m_f = m_f0, m_b = m_b*)
+    # moves the total by the change of the initial state's total (the start state's total
+    # otherwise, ``set_targets``), so a steady state at m_f0 is the one rest2d.rest_state
+    # reaches from the initial state at m_f0.
+    @property
+    def model(self):
+        return self._model
+
+    @model.setter
+    def model(self, m):
+        old = getattr(self, "_model", None)
+        self._model = m
+        if old is not None and m is not old and self.conserved and self._init_base is not None:
+            base, init0 = self._init_base
+            now = self._initial_totals()
+            self.targets = {k: base[k] + now[k] - init0[k] for k in base}
+
+    def _initial_totals(self):
+        X0 = self.createGlobalVec()
+        self.initial_state(X0)
+        out = self.conserved_totals(X0)
+        X0.destroy()
+        return out
 
     # the model may be replaced by set_param (continuation): its phase with it
     def phase(self):
@@ -151,6 +178,7 @@ class WaveDAE(DAE):
         for g in ph.path:
             self.phase_targets[g] = gv[g]
         self.targets = self.conserved_totals(X)
+        self._init_base = (dict(self.targets), self._initial_totals()) if self.conserved else None
 
     def transient(self):
         """The model's transient DAE (same parameters, quiet), for stability and runs."""
@@ -170,7 +198,6 @@ class _TransientDAE(DAE):
 
     def set_param(self, name, value):
         """Change one parameter: a new, re-derived parameter set (the model stays quiet)."""
-        from . import params
         self.P = params.with_values(self.P, **{name: value})
 
 
@@ -186,7 +213,6 @@ def natural(dae, X):
 def rotated(dae, X, Y=None):
     """X rotated rigidly so that its frame velocity points along +x (``polar.rotate_fields``
     through the model's geometry); returns (Y, angle)."""
-    from .polar import rotate_fields
     ph = dae.model.steady_phase()
     f, g = natural(dae, X)
     Vx, Vy = ph.frame
@@ -283,7 +309,6 @@ def _wdot(dae, w, a, b):
 
 def angular_mode(dae, v):
     """The dominant angular wavenumber n of a mode (scalar fields, scaled; collective)."""
-    from .polar import angular_spectrum
     ph = dae.model.steady_phase()
     vec = {n for pair in ph.vectors for n in pair}
     data = dae.gather(v)
@@ -339,7 +364,6 @@ def mode_eigenvalues(tdae, X, n=1, k=4, sigma=0.05, m=40, seed=7, t=0.0):
     projected onto the mode (``mode_project``), so round-off cannot bring in the other
     modes (a dense cluster of slow modes of other n, the integrins of cell2d, does not
     mix in).  Returns [(eigenvalue, real Ritz Vec)] largest real part first."""
-    from . import solvers
     Xd = X.duplicate()
     Xd.set(0.0)
     J0, J1, Js = tdae.jacobian_duplicate(), tdae.jacobian_duplicate(), tdae.jacobian_duplicate()
@@ -416,7 +440,6 @@ def spectrum(tdae, X, k=8, sigma=None, m=80, neutral_tol=1e-6):
     'conserved:<name>' (it changes a conserved total: rate 0), 'path' (the lab-frame
     position of the frame: rate 0)), and ``vectors`` (real parts
     of the regular modes' Ritz vectors, Vecs of tdae; the caller destroys them)."""
-    from .stability import rightmost_eigenvalues
     sc = tdae.scale_vector(tdae.createGlobalVec())
     w = sc.copy()
     w.reciprocal()

@@ -438,3 +438,29 @@ def test_rest_state_is_steady_symmetric_and_conserving():
         y = Aw.pack(fw, dict(gw, V_x=s * 1e-19, V_y=0.0))
         rates.append((angular_rates(Aw, y, [1])[1][0].real, angular_rates(Aw, y, [1], eps=0)[1][0].real))
     assert abs(rates[0][0] - rates[1][0]) < 1e-9 and abs(rates[0][1] - rates[1][1]) > 1e-4, rates
+
+
+@pytest.mark.parametrize("vector", [None, ()])
+def test_mode_blocks_are_eigenvalues_of_the_whole_linearization(vector):
+    """At a rotation-invariant state (the consistent radial start, 4 x 8) every rate of the
+    angular mode blocks n = -3..4 is an eigenvalue of the whole linearization (dense), when
+    v is treated as the vector it is (``Field.vector``, the default); with v_x, v_y taken as
+    scalars (vector=()) the blocks are not invariant subspaces and their rates are not
+    eigenvalues (the defect rest2d.angular_rates had until 2026-12-20)."""
+    m = full({"Nr": 4, "Nphi": 8, "perturb_sym": 0.2, "noise_amp": 0.0, "upwind_eps": 1e-9})
+    A = ArrayDAE(m)
+    f, g = m.initial_fields()
+    x = A.consistent(0.0, A.pack(f, g))
+    z = np.zeros(A.n)
+    J0 = A.jacobian_dense(0.0, x, z, 0.0)
+    whole = mode_rates(J0, A.jacobian_dense(0.0, x, z, 1.0) - J0)[0]
+    modes = np.concatenate([mode_rates(*A.mode_matrices(0.0, x, n, vector=vector)[:2])[0] for n in range(-3, 5)])
+    scale = np.abs(whole).max()
+    miss = np.array([np.abs(whole - lam).min() for lam in modes]) / scale
+    # (relative to the largest rate: the dense solve of the clustered slow integrin modes is
+    # accurate to ~ sqrt(eps); with the exact upwind tie-break at zero fluxes, upwind_eps 0,
+    # the blocks are not invariant either: round-off picks the branch per column)
+    if vector is None:
+        assert miss.max() < 1e-6, miss.max()
+    else:
+        assert miss.max() > 1e-4, miss.max()
