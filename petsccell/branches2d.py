@@ -42,6 +42,23 @@ def is_2d(P):
     return MODELS[P.model].steady_phase is not Model.steady_phase
 
 
+def _note_restart_totals(m, X):
+    """A steady state keeps the conserved totals of its start: say so when the restart's
+    differ from those of the model's initial state at these parameters (a parameter that
+    sets a total, e.g. -cell_m_f0 for the myosin of cell2d_full, then acts only through a
+    start from the initial state, or along a branch of ``continue``)."""
+    if not list(m.model.conserved_quantities()):
+        return
+    X0 = m.createGlobalVec()
+    m.initial_state(X0)
+    have, init = m.conserved_totals(X), m.conserved_totals(X0)
+    X0.destroy()
+    for k in have:
+        if abs(have[k] - init[k]) > 1e-6 * max(abs(init[k]), 1e-300):
+            _say(f"note: the total {k} is the restart's, {have[k]:.6g} (the initial state at these parameters "
+                 f"has {init[k]:.6g}): the steady state keeps it")
+
+
 def start(P):
     """(transient DAE, X): the record of -cell_restart, else the model's initial state."""
     m = make(P, PETSc.COMM_WORLD)
@@ -51,6 +68,7 @@ def start(P):
         m.scatter(f, g, X)
         _say(f"start: the record at t = {P.restart_time:g} of {P.restart}" if P.restart_time >= 0
              else f"start: the last record of {P.restart}")
+        _note_restart_totals(m, X)
     else:
         m.initial_state(X)
         _say("start: the model's initial state")

@@ -122,3 +122,22 @@ def test_branch_point_is_where_the_dense_n1_block_is_neutral_and_the_branch_subc
     vec.destroy()
     assert all(q.lam < lam_c - 1e-3 for q in first), [q.lam for q in first]
     assert all(abs(q.indicators["omega"]) < 1e-12 for q in first)
+
+
+def test_solve_from_a_restart_says_when_the_myosin_total_is_the_restarts(tmp_path):
+    """A 2-D steady state keeps the conserved totals of its start: from a restart at m_f0 = 2
+    the solve at -cell_m_f0 3 keeps the restart's myosin and says so (one line, with both
+    totals); at the restart's own m_f0 it says nothing (8 x 16)."""
+    from helpers import run_cli
+    grid = ["-options_file", OPTS, "-cell_Nr", "8", "-cell_Nphi", "16"]
+    src = str(tmp_path / "r.h5")
+    r = run_cli(grid + ["-cell_m_f0", "2", "-cell_t_final", "0.02", "-cell_output", src])
+    assert r.returncode == 0, r.stderr
+    notes = {}
+    for mf in ("2", "3"):
+        r = run_cli(["solve"] + grid + ["-cell_m_f0", mf, "-cell_restart", src, "-cell_output",
+                                        str(tmp_path / f"s{mf}.h5")], timeout=600)
+        assert r.returncode == 0, r.stderr
+        notes[mf] = [line for line in r.stdout.splitlines() if line.startswith("note: the total myosin")]
+    assert notes["2"] == []
+    assert len(notes["3"]) == 1 and "is the restart's" in notes["3"][0]
