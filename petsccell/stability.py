@@ -149,14 +149,18 @@ def rightmost_eigenvalues(model, X, k=6, sigma=0.05, m=60, t=0.0, seed=0, vector
     ksp.setOperators(Js)
     with options:
         ksp.setFromOptions()
-        vals = _arnoldi(model, X, ksp, J0, J1, k, sigma, m, seed, vectors, start, ritz_tol)
+        vals = shift_invert_arnoldi(model, X, ksp, J0, J1, k, sigma, m, seed, vectors, start, ritz_tol)
     for obj in (J0, J1, Js, Xd, ksp):
         obj.destroy()
     return vals
 
 
-def _arnoldi(model, X, ksp, J0, J1, k, sigma, m, seed, vectors, start=None, ritz_tol=None):
-    """Shift-invert Arnoldi with the set-up ``ksp`` (of J_U + sigma J_U')."""
+def shift_invert_arnoldi(model, X, ksp, J0, J1, k, sigma, m, seed, vectors, start=None, ritz_tol=None,
+                         project=None, zero_tol=1e-12):
+    """Shift-invert Arnoldi with the set-up ``ksp`` (of J_U + sigma J_U'), J0 = J_U and
+    J1 = J_U + J_U'.  ``project(a, b)``: b = P a, applied to every Krylov vector (e.g. onto one
+    angular mode, ``travelling.mode_project``); Ritz values |nu| below zero_tol max|nu| are
+    the infinite (algebraic) eigenvalues and those polluted by them, dropped."""
     n = X.getSize()
     m = min(m, n - 1)
     V = [X.duplicate() for _ in range(m + 1)]
@@ -174,14 +178,20 @@ def _arnoldi(model, X, ksp, J0, J1, k, sigma, m, seed, vectors, start=None, ritz
         t1.axpy(-1.0, t2)
         t1.copy(out)
 
+    def op(x, out):                      # out = [P] (J0 + sigma B)^{-1} B x (out may be x)
+        apply_B(x, w)
+        if project is None:
+            ksp.solve(w, out)
+        else:
+            ksp.solve(w, t2)
+            project(t2, out)
+
     # start in the range of T (removes the components along the infinite eigenvectors)
-    apply_B(V[0], w)
-    ksp.solve(w, V[0])
+    op(V[0], V[0])
     V[0].scale(1.0 / V[0].norm())
     kk = m
     for j in range(m):
-        apply_B(V[j], w)
-        ksp.solve(w, V[j + 1])
+        op(V[j], V[j + 1])
         for _ in range(2):               # classical Gram-Schmidt, twice
             for i in range(j + 1):
                 hij = V[j + 1].dot(V[i])
@@ -193,7 +203,7 @@ def _arnoldi(model, X, ksp, J0, J1, k, sigma, m, seed, vectors, start=None, ritz
             break
         V[j + 1].scale(1.0 / H[j + 1, j])
     nu, Y = np.linalg.eig(H[:kk, :kk])
-    keep = np.abs(nu) > 1e-12 * max(np.abs(nu).max(), 1e-300)
+    keep = np.abs(nu) > zero_tol * max(np.abs(nu).max(), 1e-300)
     if ritz_tol is not None and kk == m:
         keep &= np.abs(H[kk, kk - 1] * Y[kk - 1, :]) < ritz_tol * np.abs(nu)
     nu, Y = nu[keep], Y[:, keep]

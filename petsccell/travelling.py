@@ -43,7 +43,7 @@ from .dae import DAE
 from .fields import Global
 from .options import OptionsManager
 from .polar import angular_spectrum, rotate_fields
-from .stability import rightmost_eigenvalues
+from .stability import rightmost_eigenvalues, shift_invert_arnoldi
 
 DIRECT = {"ksp_type": "preonly", "pc_type": "lu", "pc_factor_mat_solver_type": "mumps"}
 
@@ -376,51 +376,15 @@ def mode_eigenvalues(tdae, X, n=1, k=4, sigma=0.05, m=40, seed=7, t=0.0):
     ksp.setOperators(Js)
     with use_mumps("eig_"):
         ksp.setFromOptions()
-    V = [X.duplicate() for _ in range(m + 1)]
-    H = np.zeros((m + 1, m))
-    rnd = PETSc.Random().create(comm=tdae.comm)
-    rnd.setSeed(seed + 12345)
-    w, t1, t2 = X.duplicate(), X.duplicate(), X.duplicate()
-    V[0].setRandom(rnd)
-
-    def op(x, y):                       # y = P (J0 + sigma B)^{-1} B x
-        J1.mult(x, t1)
-        J0.mult(x, t2)
-        t1.axpy(-1.0, t2)
-        ksp.solve(t1, w)
-        mode_project(tdae, w, n, y)
-    op(V[0], V[0])
-    V[0].scale(1.0 / V[0].norm())
-    kk = m
-    for j in range(m):
-        op(V[j], V[j + 1])
-        for _ in range(2):
-            for i in range(j + 1):
-                hij = V[j + 1].dot(V[i])
-                H[i, j] += hij
-                V[j + 1].axpy(-hij, V[i])
-        H[j + 1, j] = V[j + 1].norm()
-        if H[j + 1, j] < 1e-14 * max(1.0, abs(H[: j + 1, j]).max()):
-            kk = j + 1
-            break
-        V[j + 1].scale(1.0 / H[j + 1, j])
-    nu, Y = np.linalg.eig(H[:kk, :kk])
     # nu ~ 0 are the infinite (algebraic) eigenvalues and Ritz values polluted by them;
     # unconverged Ritz pairs (residual estimate above 1e-6 |nu|) map to spurious large lambda
-    keep_ = np.abs(nu) > 1e-8 * max(np.abs(nu).max(), 1e-300)
-    if kk == m:
-        keep_ &= np.abs(H[kk, kk - 1] * Y[kk - 1, :]) < 1e-6 * np.abs(nu)
-    nu, Y = nu[keep_], Y[:, keep_]
-    lam = sigma - 1.0 / nu
-    order = np.argsort(-lam.real)[:k]
+    vals, vecs = shift_invert_arnoldi(tdae, X, ksp, J0, J1, k, sigma, m, seed, True, ritz_tol=1e-6,
+                                      project=lambda a, b: mode_project(tdae, a, n, b), zero_tol=1e-8)
     out = []
-    for c in order:
-        re = X.duplicate()
-        re.set(0.0)
-        for i in range(kk):
-            re.axpy(Y[i, c].real, V[i])
-        out.append((complex(lam[c]), re))
-    for obj in V + [w, t1, t2, J0, J1, Js, Xd, ksp, rnd]:
+    for lam, (re, im) in zip(vals, vecs):
+        im.destroy()
+        out.append((complex(lam), re))
+    for obj in (J0, J1, Js, Xd, ksp):
         obj.destroy()
     return out
 
