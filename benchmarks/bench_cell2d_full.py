@@ -43,7 +43,7 @@ def worker(opts, nr, nphi, minutes, solver):
     wall = time.perf_counter() - t0
     if PETSc.COMM_WORLD.getRank() == 0:
         print(json.dumps({"wall": wall, "steps": st["steps"], "newton": st["newton_its"], "ksp": st["linear_its"],
-                          "jacobians": st["jacobian_evals"], "unknowns": sim.model.ntot, "t": st["final_t"],
+                          "jacobians": st["jacobian_evals"], "unknowns": sim.dae.ntot, "t": st["final_t"],
                           "speed": st.get("final_speed", float("nan")), "ranks": PETSc.COMM_WORLD.getSize()}),
               flush=True)
 

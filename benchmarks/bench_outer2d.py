@@ -68,7 +68,7 @@ def capture(nr, nphi, minutes, base):
     st = sim.run()
     for k in set_here:
         db.delValue(k)
-    return sim.model, keep, st, petsc, hook
+    return sim.dae, keep, st, petsc, hook
 
 
 ILU1 = {"ksp_type": "preonly", "pc_type": "ilu", "pc_factor_levels": "1"}

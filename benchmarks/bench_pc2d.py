@@ -233,8 +233,8 @@ def worker(nr, nphi, minutes, config, log_view):
     if PETSc.COMM_WORLD.getRank() == 0:
         print(json.dumps({"cpu": cpu, "wall": wall, "steps": st["steps"], "newton": st["newton_its"],
                           "ksp": st["linear_its"], "jacobians": st["jacobian_evals"],
-                          "unknowns": sim.model.ntot, "t": st["final_t"], "ranks": PETSc.COMM_WORLD.getSize(),
-                          "pattern_growth": sim.model.counters.get("pattern_growth", 0),
+                          "unknowns": sim.dae.ntot, "t": st["final_t"], "ranks": PETSc.COMM_WORLD.getSize(),
+                          "pattern_growth": sim.dae.counters.get("pattern_growth", 0),
                           "hook_installs": fs["h"].installs if fs else 0}), flush=True)
 
 

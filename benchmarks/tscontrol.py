@@ -214,13 +214,13 @@ class JacobianReuse:
         self.fresh = self.reused = 0
         self._rej = self._fail = 0
         self._last = None
-        orig = dae._coo_values
+        orig = dae.assembly.values
 
         def stash(rows, grows):                 # keep the values of the last evaluation
             v = orig(rows, grows)
             self._last = v
             return v
-        dae._coo_values = stash
+        dae.assembly.values = stash
         self.M = self._mass()
 
     def _mass(self):
@@ -242,7 +242,7 @@ class JacobianReuse:
             with np.errstate(all="ignore"):
                 U = dae.state(X, dual=True, deriv=0.0)
                 Ud = dae.state(Xd, dual=True, deriv=1.0)
-                m = np.array(dae._coo_values(*dae._rows(0.0, U, Ud)))
+                m = np.array(dae.assembly.values(*dae._rows(0.0, U, Ud)))
             m[len(m) - dae.nloc:] = 0.0
             Ms.append(m)
         d = np.max(np.abs(Ms[0] - Ms[1])) / max(np.max(np.abs(Ms[0])), 1e-300)
@@ -254,7 +254,7 @@ class JacobianReuse:
         dae = self.dae
         rej, fail = ts.getStepRejections(), ts.getSNESFailures()
         stale = (self.A is None or self.age >= self.max_age or rej != self._rej or fail != self._fail
-                 or dae._mat_pattern.get(P.handle) != dae._pattern)
+                 or dae._mat_pattern.get(P.handle) != dae.pattern.version)
         self._rej, self._fail = rej, fail
         if stale:
             if dae.eval_jacobian(t, X, Xdot, shift, P):
@@ -264,7 +264,7 @@ class JacobianReuse:
             self.fresh += 1
         else:
             vals = self.A + shift * self.M
-            P.setValuesCOO(vals[dae._keep_idx], addv=PETSc.InsertMode.INSERT_VALUES)
+            P.setValuesCOO(vals[dae.pattern.keep_idx], addv=PETSc.InsertMode.INSERT_VALUES)
             P.assemble()
             self.age += 1
             self.reused += 1
@@ -291,7 +291,7 @@ def run_case(options_file, extra=(), petsc=None, order=None, reuse=None, output=
 
     def before_run(sim, ts):
         if reuse is not None:
-            ctl["reuse"] = JacobianReuse(sim.model, max_age=reuse)
+            ctl["reuse"] = JacobianReuse(sim.dae, max_age=reuse)
             A, B = ts.getIJacobian()[:2]
             ts.setIJacobian(ctl["reuse"], A, B)
         if order is not None:
@@ -310,7 +310,7 @@ def run_case(options_file, extra=(), petsc=None, order=None, reuse=None, output=
         st = dict(sim.run())
         st["cpu_time"] = time.process_time() - c0
         st["process_wall"] = time.perf_counter() - w0
-    st["final_vb"] = float(st.get("final_" + sim.model.model.headline, sim.records[-1][1]))
+    st["final_vb"] = float(st.get("final_" + sim.dae.model.headline, sim.records[-1][1]))
     for c in ctl.values():
         st.update(c.summary())
     if keep_records:

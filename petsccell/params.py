@@ -209,6 +209,15 @@ PARAMS = [
           "direct where parallel, else bjacobi; docs/solvers.md)", kind="str",
           group="numerics", choices=SOLVER_NAMES),
     # --- end solvers ---
+    # --- time integration and preconditioner set-up (issue 16; benchmarks/README.md) ---
+    Param("bdf_adapt_order", False, "", "variable-order TSBDF: after each accepted step choose the order "
+          "(1 to -ts_bdf_order, default 5) whose local-error estimate allows the largest next step, as "
+          "scipy's BDF and DASSL do (run.BDFOrderController; default: the fixed order -ts_bdf_order, 2)",
+          kind="bool", group="run"),
+    Param("pc_reset", False, "", "reset the linear solver (KSPReset) when the Jacobian's pattern grows, "
+          "as before 2026-12-20; default: PCSetUp redoes the symbolic set-up itself and keeps the "
+          "configured sub-solvers (a reset makes every PCFIELDSPLIT block ILU)", kind="bool", group="run"),
+    # --- end time integration ---
     Param("t_final", 200.0, "min", "final time (same as -ts_max_time; the latter wins)", group="run"),
     Param("perturb_amp", 0.05, "1", "signed relative amplitude of the odd initial theta perturbation "
           "(>0: more actin towards x = L; the high-actin side usually becomes the rear)",

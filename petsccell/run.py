@@ -12,6 +12,7 @@ the command line or in an options file wins:
 from __future__ import annotations
 
 import json
+import math
 import os
 import platform
 import signal
@@ -118,6 +119,174 @@ def install_stop_handlers(raise_now=False):
     signal.signal(signal.SIGINT, handler)
     signal.signal(signal.SIGTERM, handler)
 
+# ------------------------------------------------------ variable-order TSBDF ----
+_LIBPETSC = None
+
+
+def _libpetsc():
+    """The libpetsc this process loaded (petsc4py's), from /proc/self/maps: petsc4py 3.26
+    wraps neither TSBDFSetOrder nor TSEvaluateWLTE."""
+    global _LIBPETSC
+    if _LIBPETSC is None:
+        import ctypes
+        path = None
+        with open("/proc/self/maps") as fh:
+            for line in fh:
+                p = line.split()[-1] if line.strip() else ""
+                if os.path.basename(p).startswith("libpetsc.so"):
+                    path = p
+                    break
+        if path is None:
+            raise RuntimeError("libpetsc.so is not mapped into this process")
+        lib = ctypes.CDLL(path)
+        lib.TSBDFSetOrder.argtypes = [ctypes.c_void_p, ctypes.c_int32]
+        lib.TSBDFGetOrder.argtypes = [ctypes.c_void_p, ctypes.POINTER(ctypes.c_int32)]
+        lib.TSEvaluateWLTE.argtypes = [ctypes.c_void_p, ctypes.c_int, ctypes.POINTER(ctypes.c_int32),
+                                       ctypes.POINTER(ctypes.c_double)]
+        _LIBPETSC = lib
+    return _LIBPETSC
+
+
+def bdf_set_order(ts, k):
+    import ctypes
+    err = _libpetsc().TSBDFSetOrder(ctypes.c_void_p(ts.handle), int(k))
+    if err:
+        raise RuntimeError(f"TSBDFSetOrder({k}) returned {err}")
+
+
+def bdf_get_order(ts):
+    import ctypes
+    k = ctypes.c_int32()
+    _libpetsc().TSBDFGetOrder(ctypes.c_void_p(ts.handle), ctypes.byref(k))
+    return int(k.value)
+
+
+def petsc_wlte(ts):
+    """(order + 1, weighted local error in the 2-norm) of the step just taken, as TSBDF's
+    adaptor saw it (TSEvaluateWLTE): the check of the controller's own estimate."""
+    import ctypes
+    o, w = ctypes.c_int32(), ctypes.c_double()
+    err = _libpetsc().TSEvaluateWLTE(ctypes.c_void_p(ts.handle), 1, ctypes.byref(o), ctypes.byref(w))  # NORM_2
+    if err:
+        raise RuntimeError(f"TSEvaluateWLTE returned {err}")
+    return int(o.value), float(w.value)
+
+
+def lagrange_ders(t, T):
+    """d/dt at t of the Lagrange basis polynomials on the nodes T (TSBDF's LagrangeBasisDers)."""
+    n = len(T)
+    dL = np.zeros(n)
+    for k in range(n):       # at most 8 nodes: a loop over the BDF history, not over grid points
+        for j in range(n):
+            if j == k:
+                continue
+            L = 1.0 / (T[k] - T[j])
+            for i in range(n):
+                if i != j and i != k:
+                    L *= (t - T[i]) / (T[k] - T[i])
+            dL[k] += L
+    return dL
+
+
+def lte_weights(T, order):
+    """Weights a with lte = sum a_i X_i: TSBDF_VecLTE of ``order`` on the history times T
+    (newest first, at least order + 2 of them)."""
+    n = order + 1
+    a = np.append(lagrange_ders(T[0], T[:n]), 0.0)
+    b = lagrange_ders(T[0], T[:n + 1])
+    return (a - b) / a[0]
+
+
+class BDFOrderController:
+    """Variable-order TSBDF (-cell_bdf_adapt_order): a post-step.
+
+    After each accepted step at order k it estimates the local error of orders k-1, k, k+1
+    from the history of accepted solutions (TSBDF's own divided difference, TSBDF_VecLTE, in
+    the weighted RMS norm of TSErrorWeightedNorm2 with the TS's vector tolerances) and, after
+    k+1 steps at one order, switches to the order whose estimate allows the largest next
+    step (the rule of scipy's BDF and of DASSL), then sets that step:
+    h * clip(safety (1/e)^(1/(j+1))) (PETSc's basic adaptor's safety 0.9; clip (0.2, 2)).
+    TSBDF itself lowers the order at once and raises it by one per step, and restarts at
+    every ts.solve (``restart``)."""
+
+    def __init__(self, ts, kmin=1, kmax=5, start=2, safety=0.9, clip=(0.2, 2.0), check=False):
+        self.kmin, self.kmax = kmin, kmax
+        self.safety, self.clip = safety, clip
+        self.order = min(start, kmax)
+        bdf_set_order(ts, self.order)
+        rtol, atol = ts.getTolerances()
+        self.rtol = rtol.getArray(readonly=True).copy() if isinstance(rtol, PETSc.Vec) else rtol
+        self.atol = atol.getArray(readonly=True).copy() if isinstance(atol, PETSc.Vec) else atol
+        self.comm = ts.getComm().tompi4py()
+        self.T, self.X = [], []
+        self.k = None             # the order TSBDF used in the last step (None: a restart)
+        self.since = 0            # steps at the current order
+        self.changes = 0
+        self.orders = {}          # order -> accepted steps
+        self.check = check
+        self.check_max = 0.0      # max relative difference own estimate / PETSc's (check=True)
+
+    def restart(self):
+        """TSBDF starts afresh (a new ts.solve: a protocol segment)."""
+        self.k = None
+
+    def _norm(self, X0, lte):
+        tol = self.atol + self.rtol * np.maximum(np.abs(X0), np.abs(X0 + lte))
+        s, n = float(np.sum((lte / tol) ** 2)), X0.size
+        if self.comm.Get_size() > 1:
+            s, n = self.comm.allreduce(s), self.comm.allreduce(n)
+        return math.sqrt(s / n)
+
+    def errors(self, orders):
+        T = np.array(self.T)
+        out = {}
+        for j in orders:
+            w = lte_weights(T, j)
+            lte = sum(wi * Xi for wi, Xi in zip(w, self.X[:j + 2]))
+            out[j] = self._norm(self.X[0], lte)
+        return out
+
+    def __call__(self, ts):
+        t = ts.getTime()
+        X = ts.getSolution().getArray(readonly=True).copy()
+        first = self.k is None
+        self.k = min(2, self.order) if first else min(self.k + 1, self.order)
+        self.orders[self.k] = self.orders.get(self.k, 0) + 1
+        if first:        # TSBDF's restart: a half step of BDF1, then the step (history of 2)
+            self.T, self.X = [t], [X]
+        else:
+            self.T.insert(0, t)
+            self.X.insert(0, X)
+            del self.T[self.kmax + 3:], self.X[self.kmax + 3:]
+        self.since += 1
+        k = self.k
+        if self.check and len(self.T) >= k + 2:
+            _, w = petsc_wlte(ts)
+            mine = self.errors([k])[k]
+            if w > 1e-12:
+                self.check_max = max(self.check_max, abs(mine - w) / w)
+        if k == self.order and self.since >= k + 1 and len(self.T) >= k + 3:
+            cand = [j for j in (k - 1, k, k + 1) if self.kmin <= j <= self.kmax]
+            e = self.errors(cand)
+            fac = {j: (1.0 / max(e[j], 1e-16)) ** (1.0 / (j + 1)) for j in cand}
+            best = max(cand, key=lambda j: fac[j])
+            if best != k and fac[best] > fac[k]:
+                self.order = best
+                bdf_set_order(ts, best)
+                self.changes += 1
+                self.since = 0
+                lo, hi = self.clip
+                dt = (t - self.T[1]) * min(hi, max(lo, self.safety * fac[best]))
+                left = ts.getMaxTime() - t          # land on the segment's end (matchstep)
+                if left > 0:
+                    dt = min(dt, left)
+                ts.setTimeStep(dt)
+
+    def summary(self):
+        return {"order_changes": self.changes, "steps_by_order": dict(sorted(self.orders.items())),
+                "estimate_vs_petsc": self.check_max}
+
+
 STATS = ("wall_time", "steps", "rejected_steps", "snes_failures", "newton_its", "linear_its",
          "residual_evals", "jacobian_evals", "final_t", "n_outputs")
 
@@ -141,6 +310,7 @@ class Simulation:
         self.stopped_by = 0        # the signal (SIGINT/SIGTERM) that stopped the run
         self.steps_done = 0        # completed time steps (set-up errors come before the first)
         self.diag = {}             # scalar diagnostics per record (rank 0)
+        self.bdf_control = None    # the variable-order TSBDF controller (-cell_bdf_adapt_order)
 
     # --------------------------------------------------------------- solvers ----
     def make_ts(self):
@@ -154,6 +324,7 @@ class Simulation:
         ts.setEquationType(PETSc.TS.EquationType.DAE_IMPLICIT_INDEX1)
         F = m.createGlobalVec()
         J = m.matrix()
+        m.pc_reset = bool(P.pc_reset)
         ts.setIFunction(m.ifunction, F)
         ts.setIJacobian(m.ijacobian, J, J)
         ts.setMaxTime(P.t_final)
@@ -179,6 +350,12 @@ class Simulation:
             rv = m.scale_vector(m.createGlobalVec())
             rv.set(float(rtol))
             ts.setTolerances(rtol=rv, atol=av)
+        self.bdf_control = None
+        if P.bdf_adapt_order:
+            if ts.getType() != PETSc.TS.Type.BDF:
+                raise ValueError(f"-cell_bdf_adapt_order needs -ts_type bdf (not {ts.getType()})")
+            given = PETSc.Options(self.prefix).hasName("ts_bdf_order")
+            self.bdf_control = BDFOrderController(ts, kmax=bdf_get_order(ts) if given else 5)
         self.ts = ts
         return ts
 
@@ -321,6 +498,8 @@ class Simulation:
         self._landings = [b for b in m.model.breakpoints() if t0 - eps <= b <= t_end] + [t_end]
         for tb in stops:
             ts.setMaxTime(tb)
+            if self.bdf_control is not None:
+                self.bdf_control.restart()
             with self.ksp_options:       # the sub-solvers read their defaults when set up
                 ts.solve(X)
             if (self.failure is not None or ts.getConvergedReason() < 0 or self.steady or self.stopped_by
@@ -426,6 +605,8 @@ class Simulation:
         X.copy(self._Xprev)
         self._tprev = t
         self.steps_done += 1
+        if self.bdf_control is not None:
+            self.bdf_control(ts)
         if self.failure is None:
             self._check_step(ts, t, dt, X)
         sig = STOP["signal"]
