@@ -27,7 +27,6 @@ from petsccell import study  # noqa: E402
 
 PETSc = study.init()
 import bench_pc2d as bp  # noqa: E402
-import core_patches  # noqa: E402
 from petsccell import params, solvers  # noqa: E402
 from petsccell.run import Simulation  # noqa: E402
 
@@ -39,7 +38,6 @@ _PREFIXES = []
 def capture(nr, nphi, minutes, base):
     """Run the base configuration; return (dae, J copy, b copy, t of the system, stats)."""
     what, petsc, cell, hook = bp.CONFIGS[base]
-    core_patches.install("ijacobian")
     db = PETSc.Options()
     set_here = []
     for k, v in petsc.items():

@@ -122,11 +122,11 @@ def main(argv=None):
     J = dae.matrix()
     U, Ud = dae.state(X), dae.state(Xd)
     rows = dae._dual_rows(1.0, X, Xd, 10.0)
-    vals = dae._coo_values(*rows)
+    vals = dae.assembly.values(*rows)
     ad_old = old_ad()
 
     def setv():
-        J.setValuesCOO(vals[dae._keep_idx], addv=PETSc.InsertMode.INSERT_VALUES)
+        J.setValuesCOO(vals[dae.pattern.keep_idx], addv=PETSc.InsertMode.INSERT_VALUES)
         J.assemble()
 
     n = 200 if N <= 400 else 40
@@ -138,7 +138,7 @@ def main(argv=None):
         "jacobian, ad.py new": (lambda: use_ad(ad_new), lambda: dae.eval_jacobian(1.0, X, Xd, 10.0, J), n),
         "  Dual residual, ad.py old": (lambda: use_ad(ad_old), lambda: dae._dual_rows(1.0, X, Xd, 10.0), n),
         "  Dual residual, ad.py new": (lambda: use_ad(ad_new), lambda: dae._dual_rows(1.0, X, Xd, 10.0), n),
-        "  COO values": (None, lambda: dae._coo_values(*rows), n),
+        "  COO values": (None, lambda: dae.assembly.values(*rows), n),
         "  setValuesCOO + assemble": (None, setv, n),
     }, rounds)
     use_ad(ad_new)
@@ -153,8 +153,8 @@ def main(argv=None):
         sim.records.clear()
         sim.diag.clear()
     rr = best({"record (Simulation._write), run.py": (lambda: (cp.uninstall(), clear()), lambda: sim._write(1.0, Xs), n),
-               "record, core_patches (cached gather, one finiteness check)":
-                   (lambda: (cp.install("gather_points", "write"), clear()), lambda: sim._write(1.0, Xs), n)}, rounds)
+               "record, core_patches (cached gather)":
+                   (lambda: (cp.install("gather_points"), clear()), lambda: sim._write(1.0, Xs), n)}, rounds)
     cp.uninstall()
     r.update(rr)
 
@@ -185,7 +185,7 @@ def main(argv=None):
     for _ in range(reps):                 # interleaved: C, A (run.py), A (core_patches) of each variant
         for name, pe, reuse in variants:
             for kind in ("C", "A", "Ap"):
-                (cp.install if kind == "Ap" else cp.uninstall)("gather_points", "write")
+                (cp.install if kind == "Ap" else cp.uninstall)("gather_points")
                 ex = extra + (["-cell_output_dt", f"{T:g}"] if kind == "C" else [])
                 st = tc.run_case("simplified.opts", ex, petsc=pe, reuse=reuse)
                 k = (name, kind)

@@ -40,9 +40,10 @@ PY = os.path.join(ROOT, ".venv", "bin", "python")
 SPLITS = ("actin", "integrin", "flow", "myosin", "edge")
 
 # name -> (what it is, PETSc options, -cell_ tokens, flow-block hook (FlowSchur kwargs) or None).
-# Every configuration but "today" runs with the core patch core_patches.ijacobian (no KSPReset
-# after a growth of the Jacobian's pattern): with the reset, PCFIELDSPLIT's recreated
-# sub-KSPs keep PETSc's defaults (ILU) and the configured sub-solvers are lost.
+# "today" is the core before 2026-12-20: -cell_pc_reset 1 (a KSPReset after a growth of the
+# Jacobian's pattern: PCFIELDSPLIT's recreated sub-KSPs keep PETSc's defaults, ILU, and the
+# configured sub-solvers are lost); every other configuration runs with the core's default
+# since then (no reset: the configured sub-solvers stay).
 LU = {"ksp_type": "preonly", "pc_type": "lu", "pc_factor_mat_ordering_type": "qmd",
       "pc_factor_nonzeros_along_diagonal": "1e-10"}
 GAMG = {"ksp_type": "preonly", "pc_type": "gamg"}
@@ -203,10 +204,8 @@ def worker(nr, nphi, minutes, config, log_view):
     from petsccell import params
     from petsccell.run import Simulation
     what, petsc, cell, hook = CONFIGS[config]
-    if config != "today":
-        sys.path.insert(0, HERE)
-        import core_patches
-        core_patches.install("ijacobian")
+    if config == "today":
+        cell = list(cell) + ["-cell_pc_reset", "1"]
     db = PETSc.Options()
     for k, v in petsc.items():
         db.setValue(k, v)

@@ -563,7 +563,8 @@ class Simulation:
         head = None
         if data is not None:
             f, g = data
-            if not all(np.all(np.isfinite(a)) for a in f.values()) or not all(np.isfinite(list(g.values()))):
+            if not (np.isfinite(np.fromiter(g.values(), float, len(g))).all()
+                    and all(np.isfinite(a).all() for a in f.values())):
                 self.failure = f"non-finite state at t = {t:.6g} min"
             obs = dae.model.observables(f, g)
             stop = dae.model.stop_reason(t, f, g)
@@ -577,9 +578,8 @@ class Simulation:
                 ts = getattr(self, "ts", None)
                 self.writer.write(t, f, g, obs, diag, dt=ts.getTimeStep() if ts is not None else float("nan"))
             head = obs[dae.model.headline]
-        head = self.comm.tompi4py().bcast(head, root=0)
-        fail = self.comm.tompi4py().bcast(self.failure, root=0)
-        self.failure = fail
+        if self.comm.getSize() > 1:          # one broadcast, and none on one rank
+            head, self.failure = self.comm.tompi4py().bcast((head, self.failure), root=0)
         self.records.append((t, head))
 
     def _record(self, t, X):
