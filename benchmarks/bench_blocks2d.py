@@ -32,8 +32,8 @@ import numpy as np  # noqa: E402
 from petsccell import study  # noqa: E402
 
 PETSc = study.init()
-from petsccell import params  # noqa: E402
-from petsccell.models import make  # noqa: E402
+from petsccell import params, solvers  # noqa: E402
+from petsccell.dae import make  # noqa: E402
 
 CANDIDATES = {"ilu0": {"pc_type": "ilu"}, "ilu1": {"pc_type": "ilu", "pc_factor_levels": "1"},
               "gamg": {"pc_type": "gamg"}, "lu": {"pc_type": "lu", "pc_factor_mat_ordering_type": "qmd",
@@ -120,7 +120,7 @@ def main(argv=None):
         Xd.set(0.0)
         J = dae.jacobian_duplicate()
         dae.eval_jacobian(0.0, X, Xd, shift, J)
-        ises = dict(dae.split_ises())
+        ises = dict(solvers.split_ises(dae))
         rng = np.random.default_rng(1)
         for name, iset in ises.items():
             A = J.createSubMatrix(iset, iset)

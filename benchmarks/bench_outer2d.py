@@ -51,7 +51,7 @@ def capture(nr, nphi, minutes, base):
     keep = {}
 
     def before(sim_, ts):
-        fs = bp.FlowSchur(sim_.model, **hook) if hook else None
+        fs = bp.FlowSchur(sim_.dae, **hook) if hook else None
         ksp = ts.getSNES().getKSP()
 
         def pre(k, b, x):
@@ -103,7 +103,7 @@ def solve(dae, J, b, petsc, hook, exact=()):
             db.setValue(f"fieldsplit_{s}_{k}", v)
     ksp.setType("fgmres")
     ksp.getPC().setType("fieldsplit")
-    ises = dict(dae.split_ises())
+    ises = dict(solvers.split_ises(dae))
     ksp.getPC().setFieldSplitIS(*[(n, ises[n]) for n, _ in splits])
     ksp.setFromOptions()
     x = b.duplicate()

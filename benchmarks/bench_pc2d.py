@@ -102,8 +102,9 @@ class FlowSchur:
         """u and p index sets in the flow block's (global) numbering; the rigid-body modes."""
         from petsc4py import PETSc
         import numpy as np
+        from petsccell import solvers
         dae = self.dae
-        ises = dict(dae.split_ises())
+        ises = dict(solvers.split_ises(dae))
         flow = ises["flow"].getIndices()
         fi = dae.fidx
         dof = dae.dof
@@ -216,7 +217,7 @@ def worker(nr, nphi, minutes, config, log_view):
     fs = {}
     if hook is not None:
         def before(sim_, ts):
-            f = fs["h"] = FlowSchur(sim_.model, **hook)
+            f = fs["h"] = FlowSchur(sim_.dae, **hook)
             ksp = ts.getSNES().getKSP()
 
             def pre(ksp_, b, x):

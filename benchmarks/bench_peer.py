@@ -45,9 +45,10 @@ bisection on the ladder (the error falls with the tolerance) with the next tight
 checked as well; the two references must agree to 1e-5 (the same discretization).
 
 The petsccell methods (``METHODS``) are PETSc options only (TSBDF orders 2-5, Jacobian lag,
-the dsp adaptor, one Newton step per time step, TSROSW, TSARKIMEX fully implicit) and two
-prototypes of benchmarks/tscontrol.py attached from the outside (a variable-order BDF
-controller in the post-step, a Jacobian reuse with the exact BDF shift).  Then the same
+the dsp adaptor, one Newton step per time step, TSROSW, TSARKIMEX fully implicit), the core's
+variable-order TSBDF (-cell_bdf_adapt_order, run.BDFOrderController; orders up to 4, or 5 with
+-ts_bdf_order 5) and the prototype of benchmarks/tscontrol.py attached from the outside (a
+Jacobian reuse with the exact BDF shift).  Then the same
 ladder for the full model, options/polarized.opts (N = 400), against its own reference:
 target 4 s.  Times: CPU seconds of this single-threaded process for the whole solve
 including records (best of the runs at the chosen setting; wall clock in the CSV).  Target
@@ -305,11 +306,17 @@ METHODS = [
      {"ts_bdf_order": "3", "snes_type": "ksponly"}, None, None, True),
     ("bdf4-1step", "TSBDF 4, one Newton step per time step (-snes_type ksponly)",
      {"ts_bdf_order": "4", "snes_type": "ksponly"}, None, None, True),
-    ("bdfvar-1step", "TSBDF orders 1-5 by the order controller (prototype), -snes_type ksponly",
+    ("bdfvar-1step", "TSBDF orders 1-5 by -cell_bdf_adapt_order 1 -ts_bdf_order 5, -snes_type ksponly",
      {"snes_type": "ksponly"}, {"kmax": 5}, None, True),
+    ("bdfvar4", "TSBDF orders 1-4 by -cell_bdf_adapt_order 1 (run.BDFOrderController) + Newton",
+     {}, {"kmax": 4}, None, True),
+    ("bdfvar4-1step", "TSBDF orders 1-4 by -cell_bdf_adapt_order 1, -snes_type ksponly",
+     {"snes_type": "ksponly"}, {"kmax": 4}, None, True),
+    ("bdfvar4-1step-reuse", "bdfvar4-1step + Jacobian reuse, max age 10 (prototype)",
+     {"snes_type": "ksponly"}, {"kmax": 4}, 10, True),
     ("bdf4-1step-reuse", "bdf4-1step + Jacobian reuse, max age 10 (prototype)",
      {"ts_bdf_order": "4", "snes_type": "ksponly"}, None, 10, True),
-    ("bdfvar-1step-reuse", "bdfvar-1step + Jacobian reuse, max age 10 (prototypes)",
+    ("bdfvar-1step-reuse", "bdfvar-1step + Jacobian reuse, max age 10 (prototype)",
      {"snes_type": "ksponly"}, {"kmax": 5}, 10, True),
     ("bdf4-2newton-reuse", "TSBDF 4, two Newton steps per time step (-snes_max_it 2 -snes_convergence_test skip "
      "-snes_linesearch_type basic -snes_linesearch_norms 0) + Jacobian reuse, max age 10 (prototype)",
@@ -324,11 +331,12 @@ METHODS = [
     ("arkimex-l2", "TSARKIMEX l2 -ts_arkimex_fully_implicit + Newton",
      {"ts_type": "arkimex", "ts_arkimex_type": "l2", "ts_arkimex_fully_implicit": "1"}, None, None, True),
 ]
-QUICK = ("bdf2", "bdf4", "bdf4-1step", "bdfvar-1step", "bdf4-1step-reuse", "bdfvar-1step-reuse",
+QUICK = ("bdf2", "bdf4", "bdf4-1step", "bdfvar-1step", "bdfvar4", "bdfvar4-1step", "bdf4-1step-reuse",
+         "bdfvar-1step-reuse", "bdfvar4-1step-reuse",
          "rosw-ra34pw2", "rosw-rodaspr2")
-FULL_MODEL = ("bdf2", "bdf4", "bdf3-1step", "bdf4-1step", "bdfvar-1step", "bdf4-1step-reuse", "bdfvar-1step-reuse",
+FULL_MODEL = ("bdf2", "bdf4", "bdf3-1step", "bdf4-1step", "bdfvar-1step", "bdfvar4", "bdfvar4-1step", "bdf4-1step-reuse", "bdfvar-1step-reuse",
               "bdf4-2newton-reuse", "rosw-ra34pw2", "rosw-rodaspr2")
-FULL_MODEL_QUICK = ("bdf2", "bdf4-1step", "bdfvar-1step-reuse")
+FULL_MODEL_QUICK = ("bdf2", "bdf4-1step", "bdfvar4-1step", "bdfvar-1step-reuse")
 TARGET_FULL = 4.0          # s, options/polarized.opts
 
 

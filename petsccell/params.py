@@ -211,7 +211,7 @@ PARAMS = [
     # --- end solvers ---
     # --- time integration and preconditioner set-up (issue 16; benchmarks/README.md) ---
     Param("bdf_adapt_order", False, "", "variable-order TSBDF: after each accepted step choose the order "
-          "(1 to -ts_bdf_order, default 5) whose local-error estimate allows the largest next step, as "
+          "(1 to -ts_bdf_order, default 4) whose local-error estimate allows the largest next step, as "
           "scipy's BDF and DASSL do (run.BDFOrderController; default: the fixed order -ts_bdf_order, 2)",
           kind="bool", group="run"),
     Param("pc_reset", False, "", "reset the linear solver (KSPReset) when the Jacobian's pattern grows, "

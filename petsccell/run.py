@@ -197,6 +197,11 @@ def lte_weights(T, order):
     return (a - b) / a[0]
 
 
+# the highest order of -cell_bdf_adapt_order without -ts_bdf_order: 5 oscillates between
+# orders 4 and 5 with step rejections on the simplified model at N = 200 (benchmarks/README.md)
+ADAPT_MAX_ORDER = 4
+
+
 class BDFOrderController:
     """Variable-order TSBDF (-cell_bdf_adapt_order): a post-step.
 
@@ -355,7 +360,7 @@ class Simulation:
             if ts.getType() != PETSc.TS.Type.BDF:
                 raise ValueError(f"-cell_bdf_adapt_order needs -ts_type bdf (not {ts.getType()})")
             given = PETSc.Options(self.prefix).hasName("ts_bdf_order")
-            self.bdf_control = BDFOrderController(ts, kmax=bdf_get_order(ts) if given else 5)
+            self.bdf_control = BDFOrderController(ts, kmax=bdf_get_order(ts) if given else ADAPT_MAX_ORDER)
         self.ts = ts
         return ts
 

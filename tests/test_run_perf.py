@@ -104,11 +104,11 @@ def test_bdf_adapt_order_estimate_orders_and_accuracy():
 
 
 def test_bdf_adapt_order_through_the_option_uses_high_orders():
-    """-cell_bdf_adapt_order 1 installs the controller (orders up to 5) and -ts_bdf_order
-    caps it."""
+    """-cell_bdf_adapt_order 1 installs the controller (orders up to 4) and -ts_bdf_order
+    sets its highest order."""
     extra = ["-cell_N", "50", "-cell_t_final", "300", "-cell_output_dt", "300", "-cell_bdf_adapt_order", "1"]
     sim, _ = _run("simplified.opts", extra)
-    assert max(sim.bdf_control.summary()["steps_by_order"]) >= 4
+    assert max(sim.bdf_control.summary()["steps_by_order"]) == 4
     sim3, _ = _run("simplified.opts", extra, {"ts_bdf_order": "3"})
     assert max(sim3.bdf_control.summary()["steps_by_order"]) == 3
 
