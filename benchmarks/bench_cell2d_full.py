@@ -49,8 +49,8 @@ def worker(opts, nr, nphi, minutes, solver):
 
 
 def run(opts, nr, nphi, minutes, ranks, solver):
-    from petsccell.study import MPIEXEC, clean_env
-    cmd = ([*MPIEXEC, "-n", str(ranks)] if ranks > 1 else []) + [
+    from petsccell.study import clean_env, mpiexec
+    cmd = ([*mpiexec(), "-n", str(ranks)] if ranks > 1 else []) + [
         PY, os.path.abspath(__file__), "--worker", opts, str(nr), str(nphi), str(minutes), solver]
     env = dict(clean_env(), OMP_NUM_THREADS="1", OPENBLAS_NUM_THREADS="1")
     r = subprocess.run(cmd, capture_output=True, text=True, cwd=ROOT, env=env)

@@ -46,7 +46,7 @@ import core_patches as cp  # noqa: E402
 import tscontrol as tc  # noqa: E402
 from petsccell import ad as ad_new  # noqa: E402
 from petsccell import params  # noqa: E402
-from petsccell.models import make  # noqa: E402
+from petsccell.dae import make  # noqa: E402
 from petsccell.run import Simulation  # noqa: E402
 
 OLD_AD_COMMIT = "83c00e0"

@@ -40,10 +40,10 @@ PY = os.path.join(ROOT, ".venv", "bin", "python")
 SPLITS = ("actin", "integrin", "flow", "myosin", "edge")
 
 # name -> (what it is, PETSc options, -cell_ tokens, flow-block hook (FlowSchur kwargs) or None).
-# "today" is the core before 2026-12-20: -cell_pc_reset 1 (a KSPReset after a growth of the
-# Jacobian's pattern: PCFIELDSPLIT's recreated sub-KSPs keep PETSc's defaults, ILU, and the
-# configured sub-solvers are lost); every other configuration runs with the core's default
-# since then (no reset: the configured sub-solvers stay).
+# "today" is the core's default -cell_pc_reset 1 (a KSPReset after a growth of the Jacobian's
+# pattern: PCFIELDSPLIT's recreated sub-KSPs keep PETSc's defaults, ILU, and the configured
+# sub-solvers are lost); every other configuration runs with -cell_pc_reset 0 (no reset: the
+# configured sub-solvers stay).
 LU = {"ksp_type": "preonly", "pc_type": "lu", "pc_factor_mat_ordering_type": "qmd",
       "pc_factor_nonzeros_along_diagonal": "1e-10"}
 GAMG = {"ksp_type": "preonly", "pc_type": "gamg"}
@@ -205,8 +205,7 @@ def worker(nr, nphi, minutes, config, log_view):
     from petsccell import params
     from petsccell.run import Simulation
     what, petsc, cell, hook = CONFIGS[config]
-    if config == "today":
-        cell = list(cell) + ["-cell_pc_reset", "1"]
+    cell = list(cell) + ["-cell_pc_reset", "1" if config == "today" else "0"]
     db = PETSc.Options()
     for k, v in petsc.items():
         db.setValue(k, v)
@@ -261,9 +260,9 @@ def parse_log_view(path):
 
 
 def run(nr, nphi, minutes, config, ranks, log_dir):
-    from petsccell.study import MPIEXEC, clean_env
+    from petsccell.study import clean_env, mpiexec
     lv = os.path.join(log_dir, f"log_{config}_{nr}x{nphi}_np{ranks}.txt")
-    cmd = ([*MPIEXEC, "-n", str(ranks)] if ranks > 1 else []) + [
+    cmd = ([*mpiexec(), "-n", str(ranks)] if ranks > 1 else []) + [
         PY, os.path.abspath(__file__), "--worker", str(nr), str(nphi), str(minutes), config, lv]
     env = dict(clean_env(), OMP_NUM_THREADS="1", OPENBLAS_NUM_THREADS="1")
     r = subprocess.run(cmd, capture_output=True, text=True, cwd=ROOT, env=env)

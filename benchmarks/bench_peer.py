@@ -417,6 +417,9 @@ def main(argv=None):
     ap.add_argument("--methods", default="", help="comma-separated method names (default: all; --quick: a subset)")
     ap.add_argument("--no-full-model", action="store_true", help="skip the options/polarized.opts ladder")
     ap.add_argument("--full-model-only", action="store_true", help="only the options/polarized.opts ladder")
+    ap.add_argument("--full-model-ref", type=float, default=None,
+                    help="v_b(1500 min) of the full model's reference from an earlier run (skips that run)")
+    ap.add_argument("--csv", default="", help="CSV file (default benchmarks/bench_peer[_quick].csv)")
     a = ap.parse_args(argv)
     Ns, ref_tol, repeat = ((100, 200), 1e-8, 1) if a.quick else ((100, 200, 400), 1e-9, 3)
     names = a.methods.split(",") if a.methods else (QUICK if a.quick else [m[0] for m in METHODS])
@@ -490,9 +493,13 @@ def main(argv=None):
 
     # ---- the full model: options/polarized.opts against its own reference
     if not a.no_full_model:
-        fm = [byname[n] for n in (FULL_MODEL_QUICK if a.quick else FULL_MODEL) if not a.methods or n in names]
+        fm = [byname[n] for n in names] if a.methods else [byname[n] for n in (FULL_MODEL_QUICK if a.quick
+                                                                               else FULL_MODEL)]
         log(f"  options/polarized.opts: reference (TSBDF 5, -ts_rtol {ref_tol:g})")
-        ref = run_cell("polarized.opts", [], ref_tol)
+        if a.full_model_ref is not None:
+            ref = {"final_vb": a.full_model_ref, "cpu_time": float("nan"), "steps": "(given)"}
+        else:
+            ref = run_cell("polarized.opts", [], ref_tol)
         log(f"    v_b(1500 min) = {ref['final_vb']:+.10e} ({ref['cpu_time']:.1f} s, {ref['steps']} steps)")
         frows = []
         for m in fm:
@@ -512,7 +519,7 @@ def main(argv=None):
               f"its cheapest ladder setting reaching {ACC:g} relative in v_b(1500 min) against the reference TSBDF 5 "
               f"at -ts_rtol/-ts_atol {ref_tol:g} (v_b = {ref['final_vb']:+.10e} um/min, a value at a time); CPU "
               f"seconds, best of {max(1, repeat - 1)}.\n")
-    csv = os.path.join(HERE, "bench_peer" + ("_quick" if a.quick else "") + ".csv")
+    csv = a.csv or os.path.join(HERE, "bench_peer" + ("_quick" if a.quick else "") + ".csv")
     study.write_rows(csv, csv_rows)
     print(f"CSV: {os.path.relpath(csv, study.ROOT)} (every ladder run).  Total benchmark wall time "
           f"{time.perf_counter() - t_start:.0f} s; load average at the end {study.load()}.")

@@ -1,6 +1,7 @@
 """Records between time steps: the BDF (or Rosenbrock) interpolant of all unknowns (petsccell's
 default) against its projection onto the algebraic rows (-cell_output_project 1), in accuracy
-and cost (issue 16, item 2).
+and cost (issue 16, item 2), and the records' share of the run's CPU (against the same run
+with records at the end only).
 
     .venv/bin/python benchmarks/bench_records.py [--quick]
 
@@ -73,16 +74,22 @@ def main(argv=None):
                     raise SystemExit(f"bench_records: record times differ ({label}, {name})")
                 out[proj] = (np.max(np.abs(v - vr)) / scale, abs(v[-1] - vr[-1]) / abs(vr[-1]), st["cpu_time"],
                              st["residual_evals"], v)
+            # the same run without records between 0 and 1500 min: the records' share of the CPU
+            c_none = tc.run_case(opts, extra + ["-cell_steady_tol", "0", "-cell_output_dt", "1500"], petsc=pe,
+                                 order=order)["cpu_time"]
+            share = {p_: (out[p_][2] - c_none) / out[p_][2] for p_ in (False, True)}
             d = np.max(np.abs(out[False][4] - out[True][4])) / scale
             rows.append([label, name, f"{out[False][0]:.2e}", f"{out[True][0]:.2e}", f"{d:.1e}",
                          f"{out[False][1]:.1e}", f"{out[False][2]:.2f}", f"{out[True][2]:.2f}",
-                         f"{out[False][3]} / {out[True][3]}"])
+                         f"{out[False][3]} / {out[True][3]}", f"{c_none:.2f}",
+                         f"{100 * share[False]:.0f} % / {100 * share[True]:.0f} %"])
             print(f"    {name}: interpolated {out[False][0]:.2e}, projected {out[True][0]:.2e} "
                   f"[{time.perf_counter() - t0:.0f} s]", flush=True)
     print()
     print(study.md_table(["case", "method", "records' v_b error, interpolated", "same, projected",
                           "interpolated - projected", "final-time error", "CPU interpolated [s]",
-                          "CPU projected [s]", "residuals interp. / proj."], rows))
+                          "CPU projected [s]", "residuals interp. / proj.", "CPU without records [s]",
+                          "records' share of the CPU, interp. / proj. (target <= 10 %)"], rows))
     print("\nErrors: max over the records every 2 min of |v_b - v_b,ref| / max |v_b,ref|, the reference TSBDF 5 at "
           "-ts_rtol/-ts_atol 1e-9 with projected records, -cell_steady_tol 0 (every run to 1500 min).  "
           f"Load average at the end {study.load()}.")

@@ -63,10 +63,10 @@ def parse(path):
 
 
 def run(nr, nphi, steps, config, ranks, logdir):
-    from petsccell.study import MPIEXEC, clean_env
+    from petsccell.study import clean_env, mpiexec
     lv = os.path.join(logdir, f"scaling_{config}_{nr}x{nphi}_np{ranks}.txt")
     minutes = 100.0
-    cmd = ([*MPIEXEC, "-n", str(ranks)] if ranks > 1 else []) + [
+    cmd = ([*mpiexec(), "-n", str(ranks)] if ranks > 1 else []) + [
         PY, os.path.join(HERE, "bench_pc2d.py"), "--worker", str(nr), str(nphi), str(minutes), config, lv]
     env = dict(clean_env(), OMP_NUM_THREADS="1", OPENBLAS_NUM_THREADS="1",
                PETSC_OPTIONS=f"-ts_max_steps {steps} -memory_view")

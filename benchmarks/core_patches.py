@@ -6,7 +6,7 @@ monkeypatching for a measurement (``install(name)`` / ``uninstall(name)``; bench
 
 Ported into the core on 2026-12-20 and removed from here: ``write`` (one finiteness check
 and one broadcast per record: ``run.Simulation._write``) and ``ijacobian`` (no KSPReset on a
-pattern growth: ``dae.DAE.ijacobian``, ``-cell_pc_reset``).
+pattern growth: ``dae.DAE.ijacobian`` with ``-cell_pc_reset 0``; the default keeps the reset).
 """
 from __future__ import annotations
 

@@ -97,7 +97,7 @@ class DAE:
         self._mat_pattern = {}          # matrix handle -> pattern version it was preallocated with
         self._alg = {}                  # (fix, prefix) -> AlgebraicSolver
         self.counters = {"residual": 0, "jacobian": 0, "pattern_growth": 0, "pattern_added": 0}
-        self.pc_reset = False           # KSPReset on a pattern growth (ijacobian; run: -cell_pc_reset)
+        self.pc_reset = True            # KSPReset on a pattern growth (ijacobian; run: -cell_pc_reset)
         self.dm = self.new_dm()
 
     def new_dm(self):
@@ -364,10 +364,10 @@ class DAE:
     def ijacobian(ts, t, X, Xdot, shift, J, Pm):
         dae = ts.getDM().getAppCtx()
         if dae.eval_jacobian(t, X, Xdot, shift, Pm) and dae.pc_reset:
-            # the pattern grew.  Default: no reset; PCSetUp sees the matrix's new nonzero
-            # state and redoes the symbolic set-up, keeping the configured sub-solvers
-            # (PCFIELDSPLIT reads its sub-solvers' options once: after a KSPReset every
-            # block is PETSc's default, ILU).  -cell_pc_reset 1: the reset (the old way)
+            # the pattern grew: set the PC up anew (-cell_pc_reset, default on).  After the
+            # reset PCFIELDSPLIT's new sub-solvers are PETSc's defaults (ILU): it reads their
+            # options once.  Without it PCSetUp sees the new nonzero state and redoes the
+            # symbolic set-up, keeping the configured sub-solvers
             ts.getSNES().getKSP().reset()
         if J.handle != Pm.handle:
             J.assemble()

@@ -214,9 +214,11 @@ PARAMS = [
           "(1 to -ts_bdf_order, default 4) whose local-error estimate allows the largest next step, as "
           "scipy's BDF and DASSL do (run.BDFOrderController; default: the fixed order -ts_bdf_order, 2)",
           kind="bool", group="run"),
-    Param("pc_reset", False, "", "reset the linear solver (KSPReset) when the Jacobian's pattern grows, "
-          "as before 2026-12-20; default: PCSetUp redoes the symbolic set-up itself and keeps the "
-          "configured sub-solvers (a reset makes every PCFIELDSPLIT block ILU)", kind="bool", group="run"),
+    Param("pc_reset", True, "", "reset the linear solver (KSPReset) when the Jacobian's pattern grows; "
+          "PCFIELDSPLIT then makes every block PETSc's default (ILU) and forgets the sub-solvers of "
+          "-cell_solver; 0: no reset, PCSetUp redoes the symbolic set-up and keeps them (with "
+          "fieldsplit_symmetric's LU blocks fewer FGMRES iterations but more time on the 2-D cell: "
+          "benchmarks/README.md)", kind="bool", group="run"),
     # --- end time integration ---
     Param("t_final", 200.0, "min", "final time (same as -ts_max_time; the latter wins)", group="run"),
     Param("perturb_amp", 0.05, "1", "signed relative amplitude of the odd initial theta perturbation "

@@ -1,9 +1,9 @@
 """The options of issue 16 in the time integration (benchmarks/README.md):
 
-- the preconditioner after a growth of the Jacobian's pattern (``-cell_pc_reset``, default
-  off): PCSetUp redoes the symbolic set-up itself and keeps the sub-solvers that
+- the preconditioner after a growth of the Jacobian's pattern (``-cell_pc_reset 0``; the
+  default 1 keeps the KSPReset, which turns every PCFIELDSPLIT block into PETSc's default
+  ILU): PCSetUp redoes the symbolic set-up itself and keeps the sub-solvers that
   ``-cell_solver fieldsplit_symmetric`` configured (LU on the flow and myosin blocks);
-  the old KSPReset turned every block into PETSc's default ILU;
 - the variable-order TSBDF (``-cell_bdf_adapt_order``, ``run.BDFOrderController``): its
   local-error estimate is TSBDF's own, it uses the orders above 2, it delivers the accuracy
   its tolerance asks for, and it refuses a TS that is not BDF.
@@ -45,9 +45,9 @@ def _sub_pcs(sim):
 @pytest.mark.parametrize("reset", [False, True])
 def test_fieldsplit_subsolvers_survive_a_pattern_growth(reset):
     """cell2d on 8 x 16 with fieldsplit_symmetric: the pattern grows in the first steps;
-    without the reset the flow and myosin blocks are still solved by LU afterwards (with
-    -cell_pc_reset 1, the old way, they are ILU: the case this default fixes)."""
-    sim, st = _run("cell2d.opts", CELL2D + (["-cell_pc_reset", "1"] if reset else []))
+    without the reset (-cell_pc_reset 0) the flow and myosin blocks are still solved by LU
+    afterwards; with it (the default) they are ILU."""
+    sim, st = _run("cell2d.opts", CELL2D + ["-cell_pc_reset", "1" if reset else "0"])
     assert sim.dae.counters["pattern_growth"] >= 1
     pcs = _sub_pcs(sim)
     want = "ilu" if reset else "lu"
@@ -61,7 +61,7 @@ def test_fieldsplit_subsolvers_survive_a_pattern_growth(reset):
 def test_no_reset_gives_the_same_solution_with_a_direct_solver():
     """With one LU of the whole Jacobian the preconditioner is exact either way: the runs
     with and without the reset agree to round-off, and the pattern did grow."""
-    a, sa = _run("cell2d.opts", CELL2D + ["-cell_solver", "direct"])
+    a, sa = _run("cell2d.opts", CELL2D + ["-cell_solver", "direct", "-cell_pc_reset", "0"])
     b, sb = _run("cell2d.opts", CELL2D + ["-cell_solver", "direct", "-cell_pc_reset", "1"])
     assert a.dae.counters["pattern_growth"] >= 1
     assert sa["steps"] == sb["steps"] and sa["newton_its"] == sb["newton_its"]
@@ -117,3 +117,9 @@ def test_bdf_adapt_order_refuses_other_ts_types():
     with pytest.raises(ValueError, match="needs -ts_type bdf"):
         _run("simplified.opts", ["-cell_N", "20", "-cell_t_final", "1", "-cell_bdf_adapt_order", "1"],
              {"ts_type": "rosw"})
+
+
+def test_pc_reset_is_the_default():
+    """The default keeps the reset (the 2-D runs of docs/reproduction.md were made with it)."""
+    P = params.from_options_file(os.path.join(ROOT, "options", "cell2d.opts"), [])
+    assert P.pc_reset is True
