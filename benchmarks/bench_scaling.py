@@ -90,7 +90,7 @@ def per_step(r):
     s, ev, n = r["summary"], r["events"], max(r["steps"], 1)
     ts = ev.get("TSStep", {})
     d = {"t_step": ts.get("time", float("nan")) / n, "flop_step": s["flop_total"] / n,
-         "msg_step": s["msg"] / n, "bytes_step": s["msg"] * s["msglen"] / n if s["msg"] else 0.0,
+         "msg_step": s["msg"] / n, "bytes_step": s["msglen"] / n,          # the summary line is the total length
          "reduct_step": s["reduct"] / n}
     for k, names in PARTS.items():
         d[k] = sum(ev.get(e, {}).get("time", 0.0) for e in names) / n
@@ -157,13 +157,14 @@ def main(argv=None):
             f"{d['t_step']:.2f}", f"{sp:.2f}"] + [f"{d[k]:.2f}" for k in PARTS] + [
             f"{d['flop_step'] / 1e9:.2f}", f"{d['msg_step']:.0f}", f"{d['bytes_step'] / 1e6:.1f}",
             f"{d['reduct_step']:.0f}", f"{r['mem_max_bytes'] / 1e9:.2f}"]) + " |")
-    with open(os.path.join(HERE, "bench_scaling" + ("_quick" if a.quick else "") + ".csv"), "w") as fh:
+    import csv
+    with open(os.path.join(HERE, "bench_scaling" + ("_quick" if a.quick else "") + ".csv"), "w", newline="") as fh:
         keys = ["grid", "P", "unknowns", "steps", "newton", "ksp", "wall", "cpu", "mem_max_bytes"]
         dkeys = sorted({k for r in ok for k in r["per_step"]})
-        fh.write(",".join(keys + dkeys) + "\n")
+        w = csv.writer(fh)                  # quoted: some part names hold commas
+        w.writerow(keys + dkeys)
         for r in ok:
-            fh.write(",".join([str(r.get(k, "")) for k in keys] + [str(r["per_step"].get(k, "")) for k in dkeys])
-                     + "\n")
+            w.writerow([r.get(k, "") for k in keys] + [r["per_step"].get(k, "") for k in dkeys])
     print(f"\nLoad average at the end {' '.join(open('/proc/loadavg').read().split()[:3])}")
     return 0
 
