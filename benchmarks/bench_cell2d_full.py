@@ -43,14 +43,14 @@ def worker(opts, nr, nphi, minutes, solver):
     wall = time.perf_counter() - t0
     if PETSc.COMM_WORLD.getRank() == 0:
         print(json.dumps({"wall": wall, "steps": st["steps"], "newton": st["newton_its"], "ksp": st["linear_its"],
-                          "jacobians": st["jacobian_evals"], "unknowns": sim.model.ntot, "t": st["final_t"],
+                          "jacobians": st["jacobian_evals"], "unknowns": sim.dae.ntot, "t": st["final_t"],
                           "speed": st.get("final_speed", float("nan")), "ranks": PETSc.COMM_WORLD.getSize()}),
               flush=True)
 
 
 def run(opts, nr, nphi, minutes, ranks, solver):
-    from petsccell.study import MPIEXEC, clean_env
-    cmd = ([*MPIEXEC, "-n", str(ranks)] if ranks > 1 else []) + [
+    from petsccell.study import clean_env, mpiexec
+    cmd = ([*mpiexec(), "-n", str(ranks)] if ranks > 1 else []) + [
         PY, os.path.abspath(__file__), "--worker", opts, str(nr), str(nphi), str(minutes), solver]
     env = dict(clean_env(), OMP_NUM_THREADS="1", OPENBLAS_NUM_THREADS="1")
     r = subprocess.run(cmd, capture_output=True, text=True, cwd=ROOT, env=env)

@@ -27,7 +27,6 @@ from petsccell import study  # noqa: E402
 
 PETSc = study.init()
 import bench_pc2d as bp  # noqa: E402
-import core_patches  # noqa: E402
 from petsccell import params, solvers  # noqa: E402
 from petsccell.run import Simulation  # noqa: E402
 
@@ -39,7 +38,6 @@ _PREFIXES = []
 def capture(nr, nphi, minutes, base):
     """Run the base configuration; return (dae, J copy, b copy, t of the system, stats)."""
     what, petsc, cell, hook = bp.CONFIGS[base]
-    core_patches.install("ijacobian")
     db = PETSc.Options()
     set_here = []
     for k, v in petsc.items():
@@ -53,7 +51,7 @@ def capture(nr, nphi, minutes, base):
     keep = {}
 
     def before(sim_, ts):
-        fs = bp.FlowSchur(sim_.model, **hook) if hook else None
+        fs = bp.FlowSchur(sim_.dae, **hook) if hook else None
         ksp = ts.getSNES().getKSP()
 
         def pre(k, b, x):
@@ -68,7 +66,7 @@ def capture(nr, nphi, minutes, base):
     st = sim.run()
     for k in set_here:
         db.delValue(k)
-    return sim.model, keep, st, petsc, hook
+    return sim.dae, keep, st, petsc, hook
 
 
 ILU1 = {"ksp_type": "preonly", "pc_type": "ilu", "pc_factor_levels": "1"}
@@ -105,7 +103,7 @@ def solve(dae, J, b, petsc, hook, exact=()):
             db.setValue(f"fieldsplit_{s}_{k}", v)
     ksp.setType("fgmres")
     ksp.getPC().setType("fieldsplit")
-    ises = dict(dae.split_ises())
+    ises = dict(solvers.split_ises(dae))
     ksp.getPC().setFieldSplitIS(*[(n, ises[n]) for n, _ in splits])
     ksp.setFromOptions()
     x = b.duplicate()

@@ -40,9 +40,10 @@ PY = os.path.join(ROOT, ".venv", "bin", "python")
 SPLITS = ("actin", "integrin", "flow", "myosin", "edge")
 
 # name -> (what it is, PETSc options, -cell_ tokens, flow-block hook (FlowSchur kwargs) or None).
-# Every configuration but "today" runs with the core patch core_patches.ijacobian (no KSPReset
-# after a growth of the Jacobian's pattern): with the reset, PCFIELDSPLIT's recreated
-# sub-KSPs keep PETSc's defaults (ILU) and the configured sub-solvers are lost.
+# "today" is the core's default -cell_pc_reset 1 (a KSPReset after a growth of the Jacobian's
+# pattern: PCFIELDSPLIT's recreated sub-KSPs keep PETSc's defaults, ILU, and the configured
+# sub-solvers are lost); every other configuration runs with -cell_pc_reset 0 (no reset: the
+# configured sub-solvers stay).
 LU = {"ksp_type": "preonly", "pc_type": "lu", "pc_factor_mat_ordering_type": "qmd",
       "pc_factor_nonzeros_along_diagonal": "1e-10"}
 GAMG = {"ksp_type": "preonly", "pc_type": "gamg"}
@@ -101,8 +102,9 @@ class FlowSchur:
         """u and p index sets in the flow block's (global) numbering; the rigid-body modes."""
         from petsc4py import PETSc
         import numpy as np
+        from petsccell import solvers
         dae = self.dae
-        ises = dict(dae.split_ises())
+        ises = dict(solvers.split_ises(dae))
         flow = ises["flow"].getIndices()
         fi = dae.fidx
         dof = dae.dof
@@ -203,10 +205,7 @@ def worker(nr, nphi, minutes, config, log_view):
     from petsccell import params
     from petsccell.run import Simulation
     what, petsc, cell, hook = CONFIGS[config]
-    if config != "today":
-        sys.path.insert(0, HERE)
-        import core_patches
-        core_patches.install("ijacobian")
+    cell = list(cell) + ["-cell_pc_reset", "1" if config == "today" else "0"]
     db = PETSc.Options()
     for k, v in petsc.items():
         db.setValue(k, v)
@@ -217,7 +216,7 @@ def worker(nr, nphi, minutes, config, log_view):
     fs = {}
     if hook is not None:
         def before(sim_, ts):
-            f = fs["h"] = FlowSchur(sim_.model, **hook)
+            f = fs["h"] = FlowSchur(sim_.dae, **hook)
             ksp = ts.getSNES().getKSP()
 
             def pre(ksp_, b, x):
@@ -233,8 +232,8 @@ def worker(nr, nphi, minutes, config, log_view):
     if PETSc.COMM_WORLD.getRank() == 0:
         print(json.dumps({"cpu": cpu, "wall": wall, "steps": st["steps"], "newton": st["newton_its"],
                           "ksp": st["linear_its"], "jacobians": st["jacobian_evals"],
-                          "unknowns": sim.model.ntot, "t": st["final_t"], "ranks": PETSc.COMM_WORLD.getSize(),
-                          "pattern_growth": sim.model.counters.get("pattern_growth", 0),
+                          "unknowns": sim.dae.ntot, "t": st["final_t"], "ranks": PETSc.COMM_WORLD.getSize(),
+                          "pattern_growth": sim.dae.counters.get("pattern_growth", 0),
                           "hook_installs": fs["h"].installs if fs else 0}), flush=True)
 
 
@@ -261,9 +260,9 @@ def parse_log_view(path):
 
 
 def run(nr, nphi, minutes, config, ranks, log_dir):
-    from petsccell.study import MPIEXEC, clean_env
+    from petsccell.study import clean_env, mpiexec
     lv = os.path.join(log_dir, f"log_{config}_{nr}x{nphi}_np{ranks}.txt")
-    cmd = ([*MPIEXEC, "-n", str(ranks)] if ranks > 1 else []) + [
+    cmd = ([*mpiexec(), "-n", str(ranks)] if ranks > 1 else []) + [
         PY, os.path.abspath(__file__), "--worker", str(nr), str(nphi), str(minutes), config, lv]
     env = dict(clean_env(), OMP_NUM_THREADS="1", OPENBLAS_NUM_THREADS="1")
     r = subprocess.run(cmd, capture_output=True, text=True, cwd=ROOT, env=env)

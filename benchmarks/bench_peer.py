@@ -45,9 +45,10 @@ bisection on the ladder (the error falls with the tolerance) with the next tight
 checked as well; the two references must agree to 1e-5 (the same discretization).
 
 The petsccell methods (``METHODS``) are PETSc options only (TSBDF orders 2-5, Jacobian lag,
-the dsp adaptor, one Newton step per time step, TSROSW, TSARKIMEX fully implicit) and two
-prototypes of benchmarks/tscontrol.py attached from the outside (a variable-order BDF
-controller in the post-step, a Jacobian reuse with the exact BDF shift).  Then the same
+the dsp adaptor, one Newton step per time step, TSROSW, TSARKIMEX fully implicit), the core's
+variable-order TSBDF (-cell_bdf_adapt_order, run.BDFOrderController; orders up to 4, or 5 with
+-ts_bdf_order 5) and the prototype of benchmarks/tscontrol.py attached from the outside (a
+Jacobian reuse with the exact BDF shift).  Then the same
 ladder for the full model, options/polarized.opts (N = 400), against its own reference:
 target 4 s.  Times: CPU seconds of this single-threaded process for the whole solve
 including records (best of the runs at the chosen setting; wall clock in the CSV).  Target
@@ -305,11 +306,17 @@ METHODS = [
      {"ts_bdf_order": "3", "snes_type": "ksponly"}, None, None, True),
     ("bdf4-1step", "TSBDF 4, one Newton step per time step (-snes_type ksponly)",
      {"ts_bdf_order": "4", "snes_type": "ksponly"}, None, None, True),
-    ("bdfvar-1step", "TSBDF orders 1-5 by the order controller (prototype), -snes_type ksponly",
+    ("bdfvar-1step", "TSBDF orders 1-5 by -cell_bdf_adapt_order 1 -ts_bdf_order 5, -snes_type ksponly",
      {"snes_type": "ksponly"}, {"kmax": 5}, None, True),
+    ("bdfvar4", "TSBDF orders 1-4 by -cell_bdf_adapt_order 1 (run.BDFOrderController) + Newton",
+     {}, {"kmax": 4}, None, True),
+    ("bdfvar4-1step", "TSBDF orders 1-4 by -cell_bdf_adapt_order 1, -snes_type ksponly",
+     {"snes_type": "ksponly"}, {"kmax": 4}, None, True),
+    ("bdfvar4-1step-reuse", "bdfvar4-1step + Jacobian reuse, max age 10 (prototype)",
+     {"snes_type": "ksponly"}, {"kmax": 4}, 10, True),
     ("bdf4-1step-reuse", "bdf4-1step + Jacobian reuse, max age 10 (prototype)",
      {"ts_bdf_order": "4", "snes_type": "ksponly"}, None, 10, True),
-    ("bdfvar-1step-reuse", "bdfvar-1step + Jacobian reuse, max age 10 (prototypes)",
+    ("bdfvar-1step-reuse", "bdfvar-1step + Jacobian reuse, max age 10 (prototype)",
      {"snes_type": "ksponly"}, {"kmax": 5}, 10, True),
     ("bdf4-2newton-reuse", "TSBDF 4, two Newton steps per time step (-snes_max_it 2 -snes_convergence_test skip "
      "-snes_linesearch_type basic -snes_linesearch_norms 0) + Jacobian reuse, max age 10 (prototype)",
@@ -324,11 +331,12 @@ METHODS = [
     ("arkimex-l2", "TSARKIMEX l2 -ts_arkimex_fully_implicit + Newton",
      {"ts_type": "arkimex", "ts_arkimex_type": "l2", "ts_arkimex_fully_implicit": "1"}, None, None, True),
 ]
-QUICK = ("bdf2", "bdf4", "bdf4-1step", "bdfvar-1step", "bdf4-1step-reuse", "bdfvar-1step-reuse",
+QUICK = ("bdf2", "bdf4", "bdf4-1step", "bdfvar-1step", "bdfvar4", "bdfvar4-1step", "bdf4-1step-reuse",
+         "bdfvar-1step-reuse", "bdfvar4-1step-reuse",
          "rosw-ra34pw2", "rosw-rodaspr2")
-FULL_MODEL = ("bdf2", "bdf4", "bdf3-1step", "bdf4-1step", "bdfvar-1step", "bdf4-1step-reuse", "bdfvar-1step-reuse",
+FULL_MODEL = ("bdf2", "bdf4", "bdf3-1step", "bdf4-1step", "bdfvar-1step", "bdfvar4", "bdfvar4-1step", "bdf4-1step-reuse", "bdfvar-1step-reuse",
               "bdf4-2newton-reuse", "rosw-ra34pw2", "rosw-rodaspr2")
-FULL_MODEL_QUICK = ("bdf2", "bdf4-1step", "bdfvar-1step-reuse")
+FULL_MODEL_QUICK = ("bdf2", "bdf4-1step", "bdfvar4-1step", "bdfvar-1step-reuse")
 TARGET_FULL = 4.0          # s, options/polarized.opts
 
 
@@ -409,6 +417,9 @@ def main(argv=None):
     ap.add_argument("--methods", default="", help="comma-separated method names (default: all; --quick: a subset)")
     ap.add_argument("--no-full-model", action="store_true", help="skip the options/polarized.opts ladder")
     ap.add_argument("--full-model-only", action="store_true", help="only the options/polarized.opts ladder")
+    ap.add_argument("--full-model-ref", type=float, default=None,
+                    help="v_b(1500 min) of the full model's reference from an earlier run (skips that run)")
+    ap.add_argument("--csv", default="", help="CSV file (default benchmarks/bench_peer[_quick].csv)")
     a = ap.parse_args(argv)
     Ns, ref_tol, repeat = ((100, 200), 1e-8, 1) if a.quick else ((100, 200, 400), 1e-9, 3)
     names = a.methods.split(",") if a.methods else (QUICK if a.quick else [m[0] for m in METHODS])
@@ -482,9 +493,13 @@ def main(argv=None):
 
     # ---- the full model: options/polarized.opts against its own reference
     if not a.no_full_model:
-        fm = [byname[n] for n in (FULL_MODEL_QUICK if a.quick else FULL_MODEL) if not a.methods or n in names]
+        fm = [byname[n] for n in names] if a.methods else [byname[n] for n in (FULL_MODEL_QUICK if a.quick
+                                                                               else FULL_MODEL)]
         log(f"  options/polarized.opts: reference (TSBDF 5, -ts_rtol {ref_tol:g})")
-        ref = run_cell("polarized.opts", [], ref_tol)
+        if a.full_model_ref is not None:
+            ref = {"final_vb": a.full_model_ref, "cpu_time": float("nan"), "steps": "(given)"}
+        else:
+            ref = run_cell("polarized.opts", [], ref_tol)
         log(f"    v_b(1500 min) = {ref['final_vb']:+.10e} ({ref['cpu_time']:.1f} s, {ref['steps']} steps)")
         frows = []
         for m in fm:
@@ -504,7 +519,7 @@ def main(argv=None):
               f"its cheapest ladder setting reaching {ACC:g} relative in v_b(1500 min) against the reference TSBDF 5 "
               f"at -ts_rtol/-ts_atol {ref_tol:g} (v_b = {ref['final_vb']:+.10e} um/min, a value at a time); CPU "
               f"seconds, best of {max(1, repeat - 1)}.\n")
-    csv = os.path.join(HERE, "bench_peer" + ("_quick" if a.quick else "") + ".csv")
+    csv = a.csv or os.path.join(HERE, "bench_peer" + ("_quick" if a.quick else "") + ".csv")
     study.write_rows(csv, csv_rows)
     print(f"CSV: {os.path.relpath(csv, study.ROOT)} (every ladder run).  Total benchmark wall time "
           f"{time.perf_counter() - t_start:.0f} s; load average at the end {study.load()}.")
