@@ -85,7 +85,24 @@ def quiet_model(model):
     return model
 
 
-class WaveDAE(DAE):
+class QuietParams:
+    """The parameters of a DAE over a quiet model: a new parameter set re-derives the model
+    and keeps it quiet (``quiet_model``)."""
+
+    @property
+    def P(self):
+        return self.model.P
+
+    @P.setter
+    def P(self, P):
+        self.model = quiet_model(self.model.with_params(P))
+
+    def set_param(self, name, value):
+        """Change one parameter: a new, re-derived parameter set (the model stays quiet)."""
+        self.P = params.with_values(self.P, **{name: value})
+
+
+class WaveDAE(QuietParams, DAE):
     """The steady problem in the model's moving frame on the DMDA core (module header).
 
     Unknowns: the model's, the conserved multipliers q_*, and with ``rotation=True`` the
@@ -137,14 +154,6 @@ class WaveDAE(DAE):
             self._ph = (self.model, self.model.steady_phase())
         return self._ph[1]
 
-    @property
-    def P(self):
-        return self.model.P
-
-    @P.setter
-    def P(self, P):
-        self.model = quiet_model(self.model.with_params(P))
-
     def _rows(self, t, U, Ud):
         ph = self.phase()
         om = U.G("omega") if self.rotation else None
@@ -185,20 +194,8 @@ class WaveDAE(DAE):
         return _TransientDAE(self.model, self.comm, steady=False)
 
 
-class _TransientDAE(DAE):
+class _TransientDAE(QuietParams, DAE):
     """The transient DAE of a quiet model (its parameter changes stay quiet and direct)."""
-
-    @property
-    def P(self):
-        return self.model.P
-
-    @P.setter
-    def P(self, P):
-        self.model = quiet_model(self.model.with_params(P))
-
-    def set_param(self, name, value):
-        """Change one parameter: a new, re-derived parameter set (the model stays quiet)."""
-        self.P = params.with_values(self.P, **{name: value})
 
 
 # ======================================================================================
