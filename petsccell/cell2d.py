@@ -104,6 +104,13 @@ def rd_noise_modes(P):
 EDGE_2D = SimpleNamespace(PARAMS=tips.PARAMS_2D, READINGS=tips.READINGS_2D)
 
 
+# the flow unknowns of the 2-D cell models (the network velocity, a vector; the pressures)
+FLOW = (Field("v_x", "um/min", "network velocity, x (lab frame)", kind="algebraic", split="flow", vector="v"),
+        Field("v_y", "um/min", "network velocity, y (lab frame)", kind="algebraic", split="flow", vector="v"),
+        Field("p", "Pa", "effective pressure", kind="algebraic", split="flow"),
+        Field("pb", "Pa", "edge pressure (outer row; inert elsewhere)", kind="algebraic", split="flow"))
+
+
 class Cell2D(Model):
     r"""The flat cell (fragment) of Sec. 4.1 on the polar map, in the frame of its centroid.
 
@@ -138,11 +145,7 @@ class Cell2D(Model):
     """
 
     name = "cell2d"
-    FIELDS = (THETA, *integrins.FIELDS,
-              Field("v_x", "um/min", "network velocity, x (lab frame)", kind="algebraic", split="flow", vector="v"),
-              Field("v_y", "um/min", "network velocity, y (lab frame)", kind="algebraic", split="flow", vector="v"),
-              Field("p", "Pa", "effective pressure", kind="algebraic", split="flow"),
-              Field("pb", "Pa", "edge pressure (outer row; inert elsewhere)", kind="algebraic", split="flow"),
+    FIELDS = (THETA, *integrins.FIELDS, *FLOW,
               Field("psi", "Pa", "contractile stress (bound myosin; smoothed over l_m: -cell_myosin2d)",
                     kind="algebraic", split="myosin"),
               EDGE_S)

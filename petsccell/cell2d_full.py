@@ -44,7 +44,7 @@ from . import ad, laws
 from .ad import lift, minimum, where
 from .blocks import V_SCALE, actin, integrins, myosin, stress, tips
 from .blocks.actin import THETA
-from .cell2d import Cell2D
+from .cell2d import FLOW, Cell2D
 from .fields import Conserved, Field, Observable
 from .polar import EDGE_S
 
@@ -56,11 +56,7 @@ class Cell2DFull(Cell2D):
     """Sec. 3 in 2-D: myosin kinetics, tip polymerization, integrins, on the polar map."""
 
     name = "cell2d_full"
-    FIELDS = (THETA, *myosin.CONTENT_FIELDS, *integrins.FIELDS,
-              Field("v_x", "um/min", "network velocity, x (lab frame)", kind="algebraic", split="flow", vector="v"),
-              Field("v_y", "um/min", "network velocity, y (lab frame)", kind="algebraic", split="flow", vector="v"),
-              Field("p", "Pa", "effective pressure", kind="algebraic", split="flow"),
-              Field("pb", "Pa", "edge pressure (outer row; inert elsewhere)", kind="algebraic", split="flow"),
+    FIELDS = (THETA, *myosin.CONTENT_FIELDS, *integrins.FIELDS, *FLOW,
               Field("psi", "Pa", "contractile stress psi0 theta m_b (smoothed over l_m: -cell_myosin2d)",
                     kind="algebraic", split="myosin"),
               EDGE_S)
