@@ -19,7 +19,7 @@ initialization, perturbed; random Xdot):
 4. the TS set-up (``make_ts``: matrix pattern, solvers) and the consistent initial state;
 5. whole runs, T = 50 min (--quick: 20 min) without records between 0 and T (bench_core's run
    C): CPU per Newton iteration of petsccell's default, of -snes_type ksponly -ts_bdf_order 4,
-   and of that with the Jacobian reuse of benchmarks/tscontrol.py; the floor (bench_core's
+   and of that with the Jacobian reuse (-cell_jacobian_reuse 10); the floor (bench_core's
    bare petsc4py TS) for the ratio; and the share of the records every 2 min (run A - run C)
    with and without the record prototypes.
 """
@@ -178,7 +178,7 @@ def main(argv=None):
     extra = ["-cell_N", str(N), "-cell_t_final", f"{T:g}"]
     variants = [("petsccell default (bdf2 + Newton)", {}, None),
                 ("-snes_type ksponly -ts_bdf_order 4", {"snes_type": "ksponly", "ts_bdf_order": "4"}, None),
-                ("  + Jacobian reuse (tscontrol, age 10)", {"snes_type": "ksponly", "ts_bdf_order": "4"}, 10)]
+                ("  + -cell_jacobian_reuse 10", {"snes_type": "ksponly", "ts_bdf_order": "4"}, 10)]
     out = []
     reps = 3 if a.quick else 5
     res = {}

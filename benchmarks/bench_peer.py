@@ -47,8 +47,8 @@ checked as well; the two references must agree to 1e-5 (the same discretization)
 The petsccell methods (``METHODS``) are PETSc options only (TSBDF orders 2-5, Jacobian lag,
 the dsp adaptor, one Newton step per time step, TSROSW, TSARKIMEX fully implicit), the core's
 variable-order TSBDF (-cell_bdf_adapt_order, run.BDFOrderController; orders up to 4, or 5 with
--ts_bdf_order 5) and the prototype of benchmarks/tscontrol.py attached from the outside (a
-Jacobian reuse with the exact BDF shift).  Then the same
+-ts_bdf_order 5) and the core's Jacobian reuse with the exact BDF shift
+(-cell_jacobian_reuse N, run.JacobianReuse).  Then the same
 ladder for the full model, options/polarized.opts (N = 400), against its own reference:
 target 4 s.  Times: CPU seconds of this single-threaded process for the whole solve
 including records (best of the runs at the chosen setting; wall clock in the CSV).  Target
@@ -95,7 +95,7 @@ except ImportError:   # one clear line, exit 2
 
 from petsccell import laws, params  # noqa: E402
 
-sys.path.insert(0, HERE)            # tscontrol.py (the prototypes)
+sys.path.insert(0, HERE)            # tscontrol.py (the runner)
 
 NF = 5                # theta, c_f, c_a, c_s, c_sa per cell (interleaved)
 V_SCALE = 0.1         # um/min, typical velocity (petsccell's V_SCALE)
@@ -290,7 +290,7 @@ def run_peer(P, r):
 
 # ------------------------------------------------------------------------ the methods ----
 # (name, what it is, PETSc options, variable-order controller (tscontrol.OrderController
-# arguments) or None, Jacobian reuse max age (tscontrol.JacobianReuse) or None, records
+# arguments) or None, -cell_jacobian_reuse N (run.JacobianReuse) or None, records
 # between steps (False: the method has no interpolation formula; records at the end only))
 METHODS = [
     ("bdf2", "TSBDF 2 + Newton (petsccell's default)", {}, None, None, True),
@@ -312,14 +312,16 @@ METHODS = [
      {}, {"kmax": 4}, None, True),
     ("bdfvar4-1step", "TSBDF orders 1-4 by -cell_bdf_adapt_order 1, -snes_type ksponly",
      {"snes_type": "ksponly"}, {"kmax": 4}, None, True),
-    ("bdfvar4-1step-reuse", "bdfvar4-1step + Jacobian reuse, max age 10 (prototype)",
+    ("bdfvar4-1step-reuse", "bdfvar4-1step + Jacobian reuse, -cell_jacobian_reuse 10 (run.JacobianReuse)",
      {"snes_type": "ksponly"}, {"kmax": 4}, 10, True),
-    ("bdf4-1step-reuse", "bdf4-1step + Jacobian reuse, max age 10 (prototype)",
+    ("bdfvar4-reuse", "bdfvar4 (Newton) + Jacobian reuse, -cell_jacobian_reuse 10 (a modified Newton)",
+     {}, {"kmax": 4}, 10, True),
+    ("bdf4-1step-reuse", "bdf4-1step + Jacobian reuse, -cell_jacobian_reuse 10 (run.JacobianReuse)",
      {"ts_bdf_order": "4", "snes_type": "ksponly"}, None, 10, True),
-    ("bdfvar-1step-reuse", "bdfvar-1step + Jacobian reuse, max age 10 (prototype)",
+    ("bdfvar-1step-reuse", "bdfvar-1step + Jacobian reuse, -cell_jacobian_reuse 10 (run.JacobianReuse)",
      {"snes_type": "ksponly"}, {"kmax": 5}, 10, True),
     ("bdf4-2newton-reuse", "TSBDF 4, two Newton steps per time step (-snes_max_it 2 -snes_convergence_test skip "
-     "-snes_linesearch_type basic -snes_linesearch_norms 0) + Jacobian reuse, max age 10 (prototype)",
+     "-snes_linesearch_type basic -snes_linesearch_norms 0) + Jacobian reuse, -cell_jacobian_reuse 10 (run.JacobianReuse)",
      {"ts_bdf_order": "4", "snes_max_it": "2", "snes_convergence_test": "skip", "snes_linesearch_type": "basic",
       "snes_linesearch_norms": "0"}, None, 10, True),
     ("rosw-ra34pw2", "TSROSW ra34pw2 (-snes_type ksponly)",

@@ -220,6 +220,12 @@ PARAMS = [
           "fieldsplit_symmetric's LU blocks fewer FGMRES iterations but more time on the 2-D cell: "
           "benchmarks/README.md)", kind="bool", group="run"),
     # --- end time integration ---
+    # --- Jacobian reuse (issue 16; run.JacobianReuse, benchmarks/README.md) ---
+    Param("jacobian_reuse", 0, "", "lagged Jacobian: the IJacobian is A + shift M with the exact shift "
+          "and A = dF/dU at most this many accepted steps old, made afresh after a rejected step or a "
+          "Newton failure; needs a constant M = dF/dU' (refused otherwise); 0: a fresh Jacobian at every "
+          "request", kind="int", bounds="int:0:1000000000", group="run"),
+    # --- end Jacobian reuse ---
     Param("t_final", 200.0, "min", "final time (same as -ts_max_time; the latter wins)", group="run"),
     Param("perturb_amp", 0.05, "1", "signed relative amplitude of the odd initial theta perturbation "
           "(>0: more actin towards x = L; the high-actin side usually becomes the rear)",

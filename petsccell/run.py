@@ -292,6 +292,97 @@ class BDFOrderController:
                 "estimate_vs_petsc": self.check_max}
 
 
+class JacobianReuse:
+    """IJacobian with a lagged dF/dU (-cell_jacobian_reuse N): J(shift) = A + shift M.
+
+    A = dF/dU from the last fresh (Dual) evaluation, M = dF/dUdot.  M must be constant (every
+    differential row is Udot/scale + f(U)): it is evaluated at the initial state and at a
+    perturbed state with a random Udot when the object is made, and a model where the two
+    differ is refused (ValueError).  A fresh Jacobian is made when A is older than
+    ``max_age`` accepted steps, after every step rejection or SNES failure (the counters of
+    the TS moved since the last request) and when the matrix's pattern is out of date; in
+    between, the matrix is A + shift M (one vector operation and a setValuesCOO) and the
+    preconditioner is set up anew: the shift is always exact, only dF/dU is lagged.  With one
+    Newton step per time step (``-snes_type ksponly``) and TSBDF's predictor this is a
+    W-method (a linearly implicit BDF with an approximate Jacobian)."""
+
+    def __init__(self, dae, max_age):
+        self.dae = dae
+        self.max_age = int(max_age)
+        self.A = None
+        self.step = 0             # the TS step number of the last fresh evaluation
+        self.fresh = self.reused = 0
+        self._rej = self._fail = 0
+        self._last = None
+        orig = dae.assembly.values
+
+        def stash(rows, grows):                 # keep the values of the last evaluation
+            v = orig(rows, grows)
+            self._last = v
+            return v
+        dae.assembly.values = stash
+        self.M = self._mass()
+
+    def _mass(self):
+        """dF/dUdot as COO values (the explicit diagonal entries zeroed) at the initial state
+        and at a perturbed one with a random Udot: they must agree (a constant M)."""
+        dae = self.dae
+        X = dae.createGlobalVec()
+        dae.initial_state(X)
+        Xd = X.duplicate()
+        Xd.set(0.0)
+        Ms = []
+        if dae._J is None:
+            dae.matrix()
+        for perturb in (False, True):
+            if perturb:
+                dae._perturb(X)
+                rng = np.random.default_rng(5 + dae.comm.getRank())
+                Xd.setArray(rng.normal(size=X.getLocalSize()))
+            with np.errstate(all="ignore"):
+                U = dae.state(X, dual=True, deriv=0.0)
+                Ud = dae.state(Xd, dual=True, deriv=1.0)
+                m = np.array(dae.assembly.values(*dae._rows(0.0, U, Ud)))
+            m[len(m) - dae.nloc:] = 0.0
+            Ms.append(m)
+        X.destroy()
+        Xd.destroy()
+        num = float(np.max(np.abs(Ms[0] - Ms[1]), initial=0.0))
+        den = float(np.max(np.abs(Ms[0]), initial=0.0))
+        mpi = dae.comm.tompi4py()
+        if mpi.Get_size() > 1:
+            from mpi4py import MPI
+            num, den = mpi.allreduce(num, op=MPI.MAX), mpi.allreduce(den, op=MPI.MAX)
+        d = num / max(den, 1e-300)
+        if d > 1e-12:
+            raise ValueError(f"-cell_jacobian_reuse needs a constant dF/dU' (mass matrix); the model "
+                             f"{dae.model.name!r} has one that depends on the state (relative change {d:.1e})")
+        return Ms[0]
+
+    def __call__(self, ts, t, X, Xdot, shift, J, P):
+        dae = self.dae
+        rej, fail, step = ts.getStepRejections(), ts.getSNESFailures(), ts.getStepNumber()
+        stale = (self.A is None or step - self.step >= self.max_age or rej != self._rej or fail != self._fail
+                 or dae._mat_pattern.get(P.handle) != dae.pattern.version)
+        self._rej, self._fail = rej, fail
+        if stale:
+            if dae.eval_jacobian(t, X, Xdot, shift, P) and dae.pc_reset:
+                ts.getSNES().getKSP().reset()
+            self.A = self._last - shift * self.M
+            self.step = step
+            self.fresh += 1
+        else:
+            vals = self.A + shift * self.M
+            P.setValuesCOO(vals[dae.pattern.keep_idx], addv=PETSc.InsertMode.INSERT_VALUES)
+            P.assemble()
+            self.reused += 1
+        if J.handle != P.handle:
+            J.assemble()
+
+    def summary(self):
+        return {"jac_fresh": self.fresh, "jac_reused": self.reused}
+
+
 STATS = ("wall_time", "steps", "rejected_steps", "snes_failures", "newton_its", "linear_its",
          "residual_evals", "jacobian_evals", "final_t", "n_outputs")
 
@@ -316,6 +407,7 @@ class Simulation:
         self.steps_done = 0        # completed time steps (set-up errors come before the first)
         self.diag = {}             # scalar diagnostics per record (rank 0)
         self.bdf_control = None    # the variable-order TSBDF controller (-cell_bdf_adapt_order)
+        self.jac_reuse = None      # the lagged-Jacobian IJacobian (-cell_jacobian_reuse)
 
     # --------------------------------------------------------------- solvers ----
     def make_ts(self):
@@ -361,6 +453,12 @@ class Simulation:
                 raise ValueError(f"-cell_bdf_adapt_order needs -ts_type bdf (not {ts.getType()})")
             given = PETSc.Options(self.prefix).hasName("ts_bdf_order")
             self.bdf_control = BDFOrderController(ts, kmax=bdf_get_order(ts) if given else ADAPT_MAX_ORDER)
+        self.jac_reuse = None
+        if P.jacobian_reuse:
+            if P.jac != "analytic":
+                raise ValueError(f"-cell_jacobian_reuse needs -cell_jac analytic (not {P.jac})")
+            self.jac_reuse = JacobianReuse(m, P.jacobian_reuse)
+            ts.setIJacobian(self.jac_reuse, J, J)
         self.ts = ts
         return ts
 
@@ -558,6 +656,8 @@ class Simulation:
               "residual_evals": self.dae.counters["residual"],
               "jacobian_evals": self.dae.counters["jacobian"], "final_t": ts.getTime()}
         st.update({"final_" + k: v for k, v in obs.items()})
+        if self.jac_reuse is not None:
+            st.update(self.jac_reuse.summary())
         return st
 
     # ---------------------------------------------------------------- monitor ----
