@@ -300,7 +300,8 @@ class JacobianReuse:
     perturbed state with a random Udot when the object is made, and a model where the two
     differ is refused (ValueError).  A fresh Jacobian is made when A is older than
     ``max_age`` accepted steps, after every step rejection or SNES failure (the counters of
-    the TS moved since the last request) and when the matrix's pattern is out of date; in
+    the TS moved since the last request), at the start of every ts.solve (``restart``) and
+    when the matrix's pattern is out of date; in
     between, the matrix is A + shift M (one vector operation and a setValuesCOO) and the
     preconditioner is set up anew: the shift is always exact, only dF/dU is lagged.  With one
     Newton step per time step (``-snes_type ksponly``) and TSBDF's predictor this is a
@@ -359,10 +360,15 @@ class JacobianReuse:
                              f"{dae.model.name!r} has one that depends on the state (relative change {d:.1e})")
         return Ms[0]
 
+    def restart(self):
+        """A new ts.solve (a protocol segment: the state may jump): the next request is fresh."""
+        self.A = None
+
     def __call__(self, ts, t, X, Xdot, shift, J, P):
         dae = self.dae
         rej, fail, step = ts.getStepRejections(), ts.getSNESFailures(), ts.getStepNumber()
-        stale = (self.A is None or step - self.step >= self.max_age or rej != self._rej or fail != self._fail
+        stale = (self.A is None or not 0 <= step - self.step < self.max_age or rej != self._rej
+                 or fail != self._fail
                  or dae._mat_pattern.get(P.handle) != dae.pattern.version)
         self._rej, self._fail = rej, fail
         if stale:
@@ -603,6 +609,8 @@ class Simulation:
             ts.setMaxTime(tb)
             if self.bdf_control is not None:
                 self.bdf_control.restart()
+            if self.jac_reuse is not None:
+                self.jac_reuse.restart()
             with self.ksp_options:       # the sub-solvers read their defaults when set up
                 ts.solve(X)
             if (self.failure is not None or ts.getConvergedReason() < 0 or self.steady or self.stopped_by

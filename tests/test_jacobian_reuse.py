@@ -7,7 +7,7 @@ lagged dF/dU (A) and the exact shift.
   Newton step per time step (a W-method: different steps);
 - the run's Jacobian evaluations (stats["jacobian_evals"], the Dual evaluations) fall;
 - a model whose dF/dU' depends on the state is refused (one line, exit 2 at the CLI);
-- a step rejection or an SNES failure, an age of N steps and a new pattern make a fresh
+- a step rejection or an SNES failure, an age of N steps and a new ts.solve make a fresh
   Jacobian; otherwise the matrix is A + shift M exactly.
 """
 import os
@@ -128,7 +128,8 @@ class _StubTS:
 def test_refresh_after_a_rejection_a_failure_and_the_age():
     """Call the IJacobian directly: the first request is fresh, the next ones (steps 1, 2) are
     A + shift M built from it, and equal the exact Jacobian wherever the state did not change;
-    a rejection, an SNES failure and an age of N = 3 steps each make a fresh one."""
+    a rejection, an SNES failure, an age of N = 3 steps, a new ts.solve and a step counter
+    that went back each make a fresh one."""
     P, pe = _sim("simplified.opts", ["-cell_N", "20", "-cell_jacobian_reuse", "3"])
     with study.petsc_options(None, pe):
         sim = Simulation(P, comm=PETSc.COMM_SELF, output=None, log=lambda *a, **k: None)
@@ -167,4 +168,8 @@ def test_refresh_after_a_rejection_a_failure_and_the_age():
     assert request(2.0) == 3            # age 2
     S.step = 6
     assert request(2.0) == 4            # age 3 = N: fresh
-    assert ctl.summary() == {"jac_fresh": 4, "jac_reused": 4}
+    ctl.restart()                       # a new ts.solve (a protocol segment): fresh
+    assert request(2.0) == 5
+    S.step = 0                          # a step counter that went back: fresh
+    assert request(2.0) == 6
+    assert ctl.summary() == {"jac_fresh": 6, "jac_reused": 4}
