@@ -321,7 +321,7 @@ METHODS = [
     ("bdfvar-1step-reuse", "bdfvar-1step + Jacobian reuse, -cell_jacobian_reuse 10 (run.JacobianReuse)",
      {"snes_type": "ksponly"}, {"kmax": 5}, 10, True),
     ("bdf4-2newton-reuse", "TSBDF 4, two Newton steps per time step (-snes_max_it 2 -snes_convergence_test skip "
-     "-snes_linesearch_type basic -snes_linesearch_norms 0) + Jacobian reuse, -cell_jacobian_reuse 10 (run.JacobianReuse)",
+     "-snes_linesearch_type basic -snes_linesearch_norms 0) + -cell_jacobian_reuse 10",
      {"ts_bdf_order": "4", "snes_max_it": "2", "snes_convergence_test": "skip", "snes_linesearch_type": "basic",
       "snes_linesearch_norms": "0"}, None, 10, True),
     ("rosw-ra34pw2", "TSROSW ra34pw2 (-snes_type ksponly)",
