@@ -22,6 +22,7 @@ from petsc4py import PETSc  # noqa: E402
 
 from petsccell import keller_segel as ks  # noqa: E402
 from petsccell import params  # noqa: E402
+from petsccell.branches2d import read_wave  # noqa: E402
 from petsccell.travelling import (WaveDAE, WaveSolver, locate_crossing, transfer, wave_start)  # noqa: E402,F401
 
 
@@ -47,15 +48,9 @@ def ks_wave(Nr, Nphi, V=0.1):
 def file_wave(path, i, opts):
     """The wave state i of a `petsccell continue` branch file and its solver (the options
     that built the branch)."""
-    import h5py
     from petsccell.models import MODELS
-    with h5py.File(path, "r") as f:
-        name = f.attrs["param"]
-        lam = float(f[f"wave/{name}"][i])
-        st = f[f"wave/states/{i}"]
-        fn = {k: st["fields"][k][()] for k in st["fields"]}
-        gn = dict(st.attrs)
-    P = params.from_options(params.TokenOptions(list(opts) + [f"-cell_{name}", f"{lam:.15g}"]))
+    name, lam, fn, gn = read_wave(path, i)
+    P = params.from_tokens(list(opts) + [f"-cell_{name}", repr(lam)])
     w = WaveDAE(MODELS[P.model](P), PETSc.COMM_SELF, rotation=True)
     X = w.createGlobalVec()
     w.scatter(fn, gn, X)
@@ -107,8 +102,8 @@ def refined_wave(path, i, opts, factor=2):
                 c[lo, j] = b[0, j] + (rf[lo] - rc[0]) * (b[1, j] - b[0, j]) / (rc[1] - rc[0])
                 c[hi, j] = b[-1, j] + (rf[hi] - rc[-1]) * (b[-1, j] - b[-2, j]) / (rc[-1] - rc[-2])
             out[k] = c
-    P = params.from_options(params.TokenOptions(list(opts) + [f"-cell_{name}", f"{lam:.15g}", "-cell_Nr",
-                                                              str(factor * Nr), "-cell_Nphi", str(factor * Nphi)]))
+    P = params.from_tokens(list(opts) + [f"-cell_{name}", repr(lam), "-cell_Nr", str(factor * Nr),
+                                         "-cell_Nphi", str(factor * Nphi)])
     w = WaveDAE(MODELS[P.model](P), PETSc.COMM_SELF, rotation=True)
     X = w.createGlobalVec()
     w.scatter(out, gn, X)

@@ -17,6 +17,7 @@ import math
 import os
 import time
 
+import h5py
 import numpy as np
 from petsc4py import PETSc
 
@@ -290,6 +291,31 @@ def _row(q):
             "R_max": q.indicators.get("R_max", np.nan), "flattening": q.indicators.get("flattening", np.nan),
             "min_cos_alpha": q.indicators.get("min_cos_alpha", np.nan), "fold": float(q.fold),
             "newton_its": float(q.newton_its)}
+
+
+def read_wave(path, i):
+    """Wave state i of a branch file of ``write_branches``: (parameter name, its value, fields,
+    globals)."""
+    with h5py.File(path, "r") as f:
+        name = f.attrs["param"]
+        name = name.decode() if isinstance(name, bytes) else str(name)
+        lam = float(f[f"wave/{name}"][i])
+        st = f[f"wave/states/{i}"]
+        fn = {k: st["fields"][k][()] for k in st["fields"]}
+        gn = dict(st.attrs)
+    return name, lam, fn, gn
+
+
+def wave_on_grid(path, i, tokens, comm=None):
+    """Wave i of a branch file with the options ``tokens`` that built the branch (the noise
+    off): (P, WaveDAE with rotation, its transient DAE, the state X of the transient DAE)."""
+    name, lam, fn, gn = read_wave(path, i)
+    P = prm.from_tokens(list(tokens) + [f"-cell_{name}", repr(lam), "-cell_noise_amp", "0"])
+    w = WaveDAE(MODELS[P.model](P), comm or PETSc.COMM_SELF, rotation=True)
+    tm = w.transient()
+    X = tm.createGlobalVec()
+    tm.scatter(fn, gn, X)
+    return P, w, tm, X
 
 
 def write_branches(stem, name, radial, wave, folds, info, argv, run_id, model):

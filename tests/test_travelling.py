@@ -226,7 +226,19 @@ def test_cli_continue_writes_branches(tmp_path):
         assert 0.46 < f.attrs["lam_c"] < 0.49
         assert len(f["wave/speed"]) >= 3 and np.all(np.diff(f["wave/speed"][()]) > 0)
         assert "fields" in f["wave/states/0"]
+        speed1 = float(f["wave/speed"][1])
     assert os.path.getsize(stem + ".png") > 10000
+    # a wave of the branch file back on its grid (branches2d.read_wave / wave_on_grid: the
+    # readers of runs/travelling_ts.py, runs/travelling/eig_sigma.py, bench_tw.py)
+    from petsccell.branches2d import read_wave, wave_on_grid
+    opts = ["-options_file", KS_OPTS, "-cell_Nr", "8", "-cell_Nphi", "16"]
+    name, lam, fn, gn = read_wave(stem + ".h5", 1)
+    assert name == "ks_P" and abs(np.hypot(gn["V_x"], gn["V_y"]) - speed1) < 1e-12 * max(speed1, 1e-300)
+    P, w, tm, X = wave_on_grid(stem + ".h5", 1, opts)
+    assert P.ks_P == lam and abs(tm.globals_of(X)["V_x"] - gn["V_x"]) == 0.0
+    r = subprocess.run([sys.executable, os.path.join(ROOT, "runs", "travelling", "eig_sigma.py"), stem + ".h5", "1",
+                        "0.05", "--", *opts], capture_output=True, text=True, cwd=ROOT, env=clean_env(), timeout=300)
+    assert r.returncode == 0 and f"ks_P = {lam:.8g} sigma = 0.05: regular" in r.stdout, r.stdout + r.stderr
 
 
 @pytest.mark.parametrize("args, msg", [

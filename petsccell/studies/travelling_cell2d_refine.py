@@ -28,7 +28,7 @@ def main():
         st = f[f"wave/states/{i}"]
         fn = {key: st["fields"][key][()] for key in st["fields"]}
         gn = dict(st.attrs)
-    P = params.from_tokens(a[k + 1:] + [f"-cell_{name}", f"{lam:.15g}", "-cell_Nr", str(Nr),
+    P = params.from_tokens(a[k + 1:] + [f"-cell_{name}", repr(lam), "-cell_Nr", str(Nr),
                                         "-cell_Nphi", str(Nphi), "-cell_noise_amp", "0"])
     w = WaveDAE(MODELS[P.model](P), PETSc.COMM_SELF, rotation=True)
     tm = w.transient()

@@ -4,12 +4,8 @@ from __future__ import annotations
 
 import sys
 
-import h5py
-from petsc4py import PETSc
-
-from .. import params
-from ..models import MODELS
-from ..travelling import WaveDAE, spectrum
+from ..branches2d import read_wave, wave_on_grid
+from ..travelling import spectrum
 
 
 def main():
@@ -19,17 +15,8 @@ def main():
     path, idx, sig = sys.argv[1], [int(x) for x in sys.argv[2].split(",")], float(sys.argv[3])
     opts = sys.argv[sys.argv.index("--") + 1:]
     for i in idx:
-        with h5py.File(path, "r") as f:
-            name = f.attrs["param"]
-            lam = float(f[f"wave/{name}"][i])
-            st = f[f"wave/states/{i}"]
-            fn = {k: st["fields"][k][()] for k in st["fields"]}
-            gn = dict(st.attrs)
-        P = params.from_tokens(opts + [f"-cell_{name}", f"{lam:.15g}", "-cell_noise_amp", "0"])
-        w = WaveDAE(MODELS[P.model](P), PETSc.COMM_SELF, rotation=True)
-        tm = w.transient()
-        X = tm.createGlobalVec()
-        tm.scatter(fn, gn, X)
+        name, lam = read_wave(path, i)[:2]
+        _P, _w, tm, X = wave_on_grid(path, i, opts)
         spec = spectrum(tm, X, sigma=sig)
         print(f"{name} = {lam:.8g} sigma = {sig}: regular "
               + ", ".join(f"{z.real:+.4e}{z.imag:+.3e}i (n={n})" for z, n in zip(spec["regular"][:5], spec["modes"][:5])),

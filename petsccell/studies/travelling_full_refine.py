@@ -43,7 +43,7 @@ def main():
         fn = {k: st["fields"][k][()] for k in st["fields"]}
         gn = dict(st.attrs)
     t0 = time.time()
-    P = study.config("options/cell2d_full.opts", "-cell_m_f0", f"{lam:.15g}", "-cell_Nr", Nr, "-cell_Nphi", Nphi,
+    P = study.config("options/cell2d_full.opts", "-cell_m_f0", repr(lam), "-cell_Nr", Nr, "-cell_Nphi", Nphi,
                      "-cell_noise_amp", 0).params()
     w = WaveDAE(Cell2DFull(P), PETSc.COMM_SELF, rotation=True)
     X0 = w.createGlobalVec()

@@ -165,7 +165,7 @@ def table_D():
         _write_state(tm, Xt, start, Pq, ["travelling_tables.py"])
         run = os.path.join(tmp, f"{tag}_run.h5")
         args = ["-options_file", OPTS, "-cell_Nr", "16", "-cell_Nphi", "32", "-cell_ks_gamma", f"{gam:g}",
-                "-cell_ks_diffusion", dif, "-cell_ks_a", f"{a:g}", "-cell_ks_P", f"{q.lam:.15g}",
+                "-cell_ks_diffusion", dif, "-cell_ks_a", f"{a:g}", "-cell_ks_P", repr(q.lam),
                 "-cell_restart", start, "-cell_t_final", "30" if tag == "stable" else "100", "-cell_output_dt", "0.5", "-cell_output", run,
                 "-ts_rtol", "1e-8", "-ts_atol", "1e-8"]
         t0 = time.perf_counter()

@@ -12,13 +12,11 @@ import time
 
 import h5py
 import numpy as np
-from petsc4py import PETSc
 
-from .. import params
 from ..branches import _write_state
-from ..models import MODELS
-from ..travelling import WaveDAE, spectrum
+from ..branches2d import read_wave, wave_on_grid
 from ..provenance import ROOT
+from ..travelling import spectrum
 
 CELL = os.path.join(ROOT, ".venv", "bin", "petsccell")
 
@@ -30,17 +28,8 @@ def main():
     eps = float(args[args.index("--eps") + 1]) if "--eps" in args[:k] else 1e-3
     t_final = float(args[args.index("--t") + 1]) if "--t" in args[:k] else 30.0
     opts = args[k + 1:]
-    with h5py.File(path, "r") as f:
-        name = f.attrs["param"]
-        lam = float(f[f"wave/{name}"][i])
-        st = f[f"wave/states/{i}"]
-        fn = {key: st["fields"][key][()] for key in st["fields"]}
-        gn = dict(st.attrs)
-    P = params.from_tokens(opts + [f"-cell_{name}", f"{lam:.15g}", "-cell_noise_amp", "0"])
-    w = WaveDAE(MODELS[P.model](P), PETSc.COMM_SELF, rotation=True)
-    tm = w.transient()
-    X = tm.createGlobalVec()
-    tm.scatter(fn, gn, X)
+    name, lam, _fn, gn = read_wave(path, i)
+    P, w, tm, X = wave_on_grid(path, i, opts)
     if "--save" in args[:k]:               # only write the state as a run file (a restart)
         _write_state(tm, X, args[args.index("--save") + 1], P, ["travelling_ts.py"] + args)
         return
@@ -57,7 +46,7 @@ def main():
     start = os.path.join(tmp, "start.h5")
     _write_state(tm, X, start, P, ["travelling_ts.py"])
     run = os.path.join(tmp, "run.h5")
-    cmd = [CELL, *opts, f"-cell_{name}", f"{lam:.15g}", "-cell_noise_amp", "0", "-cell_restart", start,
+    cmd = [CELL, *opts, f"-cell_{name}", repr(lam), "-cell_noise_amp", "0", "-cell_restart", start,
            "-cell_t_final", f"{t_final:g}", "-cell_output_dt", "0.5", "-cell_output", run,
            "-ts_rtol", "1e-7", "-ts_atol", "1e-7", "-cell_dt_stop", "0"]
     t0 = time.perf_counter()
