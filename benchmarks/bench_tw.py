@@ -23,20 +23,15 @@ from petsc4py import PETSc  # noqa: E402
 from petsccell import keller_segel as ks  # noqa: E402
 from petsccell import params  # noqa: E402
 from petsccell.branches2d import read_wave  # noqa: E402
-from petsccell.travelling import (WaveDAE, WaveSolver, locate_crossing, transfer, wave_start)  # noqa: E402,F401
+from petsccell.travelling import (WaveDAE, WaveSolver, locate_crossing, radial_solver, transfer,  # noqa: E402,F401
+                                  wave_start)
 
 
 def ks_wave(Nr, Nphi, V=0.1):
     """A KS wave at speed V (found once, untimed) and its solver."""
     al = ks.critical_activity(1.0, 0.1)
     P = params.build({"model": "keller_segel", "Nr": Nr, "Nphi": Nphi, "ks_P": 0.97 * al, "ks_frame_relax": 1.0})
-    m = ks.KellerSegelCell(P)
-    w = WaveDAE(m, PETSc.COMM_SELF)
-    X = w.createGlobalVec()
-    f, g = m.radial_fields()
-    w.scatter(f, g, X)
-    w.set_targets(X)
-    S = WaveSolver(w, param="ks_P")
+    S, X = radial_solver(ks.KellerSegelCell(P), "ks_P")
     p = S.classify(S.solve(X))
     S.set_param(1.06 * p.lam)
     q = S.classify(S.solve(p.X.copy()))
@@ -75,14 +70,8 @@ def refined_wave(path, i, opts, factor=2):
     """The wave state i of a branch file interpolated to a grid refined by ``factor`` in both
     directions (phi: trigonometric, rho: linear in the cell centres, extrapolated), solved
     there at the same parameter: returns (seconds, Newton its, speed coarse, speed fine, unknowns)."""
-    import h5py
     from petsccell.models import MODELS
-    with h5py.File(path, "r") as f:
-        name = f.attrs["param"]
-        lam = float(f[f"wave/{name}"][i])
-        st = f[f"wave/states/{i}"]
-        fn = {k: st["fields"][k][()] for k in st["fields"]}
-        gn = dict(st.attrs)
+    name, lam, fn, gn = read_wave(path, i)
     Nr, Nphi = fn["S"].shape
     rc = (np.arange(Nr) + 0.5) / Nr
     rf = (np.arange(factor * Nr) + 0.5) / (factor * Nr)

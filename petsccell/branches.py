@@ -143,13 +143,20 @@ def check_continuation(P):
         raise prm.ParamError(f"-cell_cont_to {P.cont_to:g} is outside the range of -cell_{name}: {e}") from None
 
 
+def claim_continuation(P):
+    """The output stem of ``continue`` (-cell_cont_out, default runs/cont_<param>) and the run id
+    its .h5/.csv/.png are claimed with (``_claim``)."""
+    stem = P.cont_out or os.path.join("runs", f"cont_{P.cont_param}")
+    run_id, _cfg = _claim([stem + ".h5", stem + ".csv", stem + ".png"], P, "continue",
+                          STEADY_GROUPS | {"continuation"})
+    return stem, run_id
+
+
 def continue_branch(P, argv):
     check_continuation(P)
     name = P.cont_param
     t0 = time.perf_counter()
-    stem = P.cont_out or os.path.join("runs", f"cont_{name}")
-    run_id, _cfg = _claim([stem + ".h5", stem + ".csv", stem + ".png"], P, "continue",
-                          STEADY_GROUPS | {"continuation"})
+    stem, run_id = claim_continuation(P)
     m, X = start_state(P)
     sm, Xs = steady_model_from(m, X)
     S = SteadySolver(sm, param=name, log=P.cont_log)

@@ -22,7 +22,7 @@ import numpy as np
 from petsc4py import PETSc
 
 from . import params as prm
-from .branches import STEADY_GROUPS, _claim, _write_state, draw_branch
+from .branches import STEADY_GROUPS, _claim, _write_state, claim_continuation, draw_branch
 from .continuation import ContinuationError
 from .dae import make
 from .files import png_metadata
@@ -167,9 +167,7 @@ def continue_2d(P, argv):
     travelling-wave branch from there (module header)."""
     name = P.cont_param
     t0 = time.perf_counter()
-    stem = P.cont_out or os.path.join("runs", f"cont_{name}")
-    run_id, _cfg = _claim([stem + ".h5", stem + ".csv", stem + ".png"], P, "continue",
-                          STEADY_GROUPS | {"continuation"})
+    stem, run_id = claim_continuation(P)
     m, X = start(P)
     prm.check_options_used()
     lam0 = prm.input_value(P, name)

@@ -11,6 +11,19 @@ from .arraycore import ArrayDAE, coo_lu
 from .keller_segel import critical_activity, onset_profile
 
 
+def secant_root(f, a0, a1, tol=1e-13, maxit=30):
+    """A zero of f by the secant method from a0, a1 (e.g. the activity where the n = 1 rate of
+    the discrete radial state crosses zero)."""
+    f0, f1 = f(a0), f(a1)
+    for _ in range(maxit):
+        a2 = a1 - f1 * (a1 - a0) / (f1 - f0)
+        a0, f0, a1 = a1, f1, a2
+        f1 = f(a1)
+        if abs(a1 - a0) < tol:
+            break
+    return a1
+
+
 def _lu_solve(r, c, v, b):
     """Sparse LU (MUMPS on one rank) of the COO matrix (r, c, v) applied to b."""
     n = len(b)

@@ -649,6 +649,17 @@ class WaveSolver(SteadySolver):
         return self.m.mpi.bcast(val, root=owner) if self.m.size > 1 else val
 
 
+def radial_solver(model, param, comm=None):
+    """A steady solver in the centroid frame (``WaveSolver`` over ``param``) started from the
+    model's radial state (``model.radial_fields()``, its targets set there): (solver, X)."""
+    w = WaveDAE(model, comm or PETSc.COMM_SELF)
+    X = w.createGlobalVec()
+    f, g = model.radial_fields()
+    w.scatter(f, g, X)
+    w.set_targets(X)
+    return WaveSolver(w, param=param), X
+
+
 def radial_guess(wave, tdae, Xr, vec, V):
     """The wave-layout guess Xr + eps vec with the frame velocity of eps vec equal to (V, 0):
     the mode rotated so that its V points along +x (``rotated``).  Xr: a radial state of

@@ -8,7 +8,7 @@ import pytest
 
 from petsccell import keller_segel as ks
 from petsccell.arraycore import ArrayDAE, mode_rates
-from petsccell.ks_travelling import TravellingWave
+from petsccell.ks_travelling import TravellingWave, secant_root
 
 # the test configuration: R = 1, Z = 0.1, gamma = 0.05 (m0 = 1: M = pi)
 R0, Z, GAMMA = 1.0, 0.1, 0.05
@@ -204,15 +204,7 @@ def discrete_onset(Nr, Nphi, **kw):
     def rate(al):
         m, A, x = radial(Nr, Nphi, P=al, **kw)
         return top_rate(A, x, 1)
-    a0, a1 = 0.95 * ALPHA_C, 1.05 * ALPHA_C
-    f0, f1 = rate(a0), rate(a1)
-    for _ in range(30):
-        a2 = a1 - f1 * (a1 - a0) / (f1 - f0)
-        a0, f0, a1 = a1, f1, a2
-        f1 = rate(a1)
-        if abs(a1 - a0) < 1e-13:
-            break
-    return a1
+    return secant_root(rate, 0.95 * ALPHA_C, 1.05 * ALPHA_C)
 
 
 def test_critical_value_second_order():

@@ -11,7 +11,7 @@ import numpy as np
 
 from .. import keller_segel as ks
 from ..arraycore import ArrayDAE, mode_rates
-from ..ks_travelling import TravellingWave
+from ..ks_travelling import TravellingWave, secant_root
 
 RELAX = 1e3
 
@@ -49,15 +49,7 @@ def discrete_onset(Nr, Nphi, R, Z, gamma):
     def rate(P):
         m, A, x = radial(Nr, Nphi, Z=Z, P=P, gamma=gamma, R0=R, M=M)
         return top_rate(A, x, 1)
-    a0, a1 = 0.95 * ac, 1.05 * ac
-    f0, f1 = rate(a0), rate(a1)
-    for _ in range(30):
-        a2 = a1 - f1 * (a1 - a0) / (f1 - f0)
-        a0, f0, a1 = a1, f1, a2
-        f1 = rate(a1)
-        if abs(a1 - a0) < 1e-13:
-            break
-    return a1
+    return secant_root(rate, 0.95 * ac, 1.05 * ac)
 
 
 def table_A():

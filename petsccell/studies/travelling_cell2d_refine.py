@@ -4,12 +4,12 @@ from __future__ import annotations
 
 import sys
 
-import h5py
 import numpy as np
 from petsc4py import PETSc
 
 from .. import params
 from ..branches import _write_state
+from ..branches2d import read_wave
 from ..models import MODELS
 from ..travelling import WaveDAE
 from .travelling_full_refine import interp
@@ -22,12 +22,7 @@ def main():
         sys.exit(2)
     k = a.index("--")
     path, i, Nr, Nphi, out = a[0], int(a[1]), int(a[2]), int(a[3]), a[4]
-    with h5py.File(path, "r") as f:
-        name = f.attrs["param"]
-        lam = float(f[f"wave/{name}"][i])
-        st = f[f"wave/states/{i}"]
-        fn = {key: st["fields"][key][()] for key in st["fields"]}
-        gn = dict(st.attrs)
+    name, lam, fn, gn = read_wave(path, i)
     P = params.from_tokens(a[k + 1:] + [f"-cell_{name}", repr(lam), "-cell_Nr", str(Nr),
                                         "-cell_Nphi", str(Nphi), "-cell_noise_amp", "0"])
     w = WaveDAE(MODELS[P.model](P), PETSc.COMM_SELF, rotation=True)

@@ -13,14 +13,12 @@ import time
 
 import h5py
 import numpy as np
-from petsc4py import PETSc
 
 from .. import keller_segel as ks
 from .. import params
 from ..branches import _write_state
 from ..provenance import ROOT
-from ..travelling import (WaveDAE, WaveSolver, branch_type, locate_crossing, spectrum, transfer,
-                          wave_start)
+from ..travelling import branch_type, locate_crossing, radial_solver, spectrum, transfer, wave_start
 
 OPTS = os.path.join(ROOT, "options", "keller_segel.opts")
 CELL = os.path.join(ROOT, ".venv", "bin", "petsccell")
@@ -38,12 +36,7 @@ def onset(Nr, Nphi, gamma=0.05, diffusion="linear", a=0.0, speeds=(0.02, 0.04)):
     Pc0 = ks.critical_activity(1.0, Z) * D[0]
     P = build(Nr, Nphi, 0.97 * Pc0, gamma, diffusion, a)
     m = ks.KellerSegelCell(P)
-    w = WaveDAE(m, PETSc.COMM_SELF)
-    X = w.createGlobalVec()
-    f, g = m.radial_fields()
-    w.scatter(f, g, X)
-    w.set_targets(X)
-    S = WaveSolver(w, param="ks_P")
+    S, X = radial_solver(m, "ks_P")
     t0 = time.perf_counter()
     p = S.classify(S.solve(X))
     S.set_param(1.06 * p.lam)
@@ -202,7 +195,8 @@ def main():
     print(f"`OMP_NUM_THREADS=1 .venv/bin/python runs/travelling_tables.py > runs/travelling_tables.md`, "
           f"{time.strftime('%Y-%m-%d')}, 2-core project VM (shared with other jobs), 1 rank, MUMPS LU.\n")
     which = sys.argv[1:] or ["A", "B", "C", "D"]
-    A = table_A() if "A" in which or "C" in which else None
+    if "A" in which or "C" in which:
+        table_A()
     if "B" in which:
         table_B()
     if "C" in which:
