@@ -322,9 +322,10 @@ def angular_mode(dae, v):
 def mode_project(tdae, v, n=1, out=None):
     """The part of angular mode n of a state vector: every scalar field filtered to its
     Fourier coefficients +-n in phi, the Cartesian vectors through their polar components
-    (v_r, v_phi), the frame velocity kept for n = 1 (it is the n = 1
-    globals), every other global (and the path) 0 (collective).  At a rotation-invariant state the
-    linearization commutes with it."""
+    (v_r, v_phi); the frame velocity kept for n = 1 (it is the n = 1 globals), the globals
+    other than the frame and the path (the multipliers of a steady layout) kept for n = 0,
+    every other global 0 (collective).  At a rotation-invariant state the linearization
+    commutes with it; n = 0 of a state is its rotation-invariant part."""
     ph = tdae.model.steady_phase()
     pg = tdae.model.pg
     f, g = natural(tdae, v)
@@ -348,7 +349,8 @@ def mode_project(tdae, v, n=1, out=None):
         fo[ax], fo[ay] = vr * c - vp * s_, vr * s_ + vp * c
     # (the path X_c is an n = 1 global too, but nothing depends on it: dropping it removes its
     # neutral mode and leaves every other eigenvalue of the mode as it is)
-    glob = set(ph.frame) if n == 1 else set()
+    moving = set(ph.frame) | set(ph.path or ())
+    glob = set(ph.frame) if n == 1 else {k for k in g if k not in moving} if n == 0 else set()
     go = {k: (val if k in glob else 0.0) for k, val in g.items()}
     out = out or tdae.createGlobalVec()
     tdae.scatter(fo, go, out)
@@ -544,6 +546,17 @@ class WaveSolver(SteadySolver):
         with use_mumps("steady_"):
             super().__init__(wave, param=param, log=log, tol=tol, max_it=max_it)
         self.k_eigs = 8
+
+    def newton(self, X):
+        """``SteadySolver.newton``; a radial state (no rotation unknown) is then replaced by its
+        rotation-invariant part (``mode_project`` n = 0: V = 0 exactly).  At the branch point
+        the n = 1 direction is near-null, so Newton leaves round-off along it (|V| ~ 1e-12 on
+        8 x 16), where the smooth upwind of width upwind_eps = 1e-9 um/min changes the
+        linearization, and with it the n = 1 rate, by ~1e-6/min."""
+        its = super().newton(X)
+        if not self.m.rotation:
+            mode_project(self.m, X, 0, out=X)
+        return its
 
     def _transient_model(self):
         if getattr(self, "_tm_model", None) is not self.m.model:

@@ -116,8 +116,13 @@ def test_branch_point_is_where_the_dense_n1_block_is_neutral_and_the_branch_subc
     Xt = transfer(w, pc.X, tm)
     f, g = tm.gather(Xt)
     arr = ArrayDAE(tm.model)
+    # the radial state is rotation invariant (WaveSolver.newton: V = 0 exactly; Newton alone
+    # left |V| ~ 1e-12 along the near-null n = 1 direction, which moved the dense rate by
+    # 6.6e-7/min, 1.2e-4 uM) and still a steady state to the solver's tolerance
+    assert g["V_x"] == 0.0 and g["V_y"] == 0.0
+    assert S.residual(pc.X, S.F) and S.fnorm(S.F) < S.tol
     r = angular_rates(arr, arr.pack(f, g), [1])[1][0]
-    assert abs(r) / slope < 1e-4, (r, slope)        # the branch point to 1e-4 uM (measured 3e-5)
+    assert abs(r) / slope < 1e-4, (r, slope)        # the branch point to 1e-4 uM (measured 5e-6)
     SW, first = wave_start(S.m.model, pc.X, S.m, tm, vec, lam_c, "m_f0", [5e-4, 1e-3])
     vec.destroy()
     assert all(q.lam < lam_c - 1e-3 for q in first), [q.lam for q in first]
