@@ -364,11 +364,10 @@ class DAE:
     def ijacobian(ts, t, X, Xdot, shift, J, Pm):
         dae = ts.getDM().getAppCtx()
         if dae.eval_jacobian(t, X, Xdot, shift, Pm) and dae.pc_reset:
-            # the pattern grew: set the PC up anew (-cell_pc_reset, default on).  After the
-            # reset PCFIELDSPLIT's new sub-solvers are PETSc's defaults (ILU): it reads their
-            # options once.  Without it PCSetUp sees the new nonzero state and redoes the
-            # symbolic set-up, keeping the configured sub-solvers
-            ts.getSNES().getKSP().reset()
+            # the pattern grew: set the PC up anew (-cell_pc_reset, default on; the
+            # sub-solvers keep their options: solvers.reset).  Without it PCSetUp sees the
+            # new nonzero state and redoes the symbolic set-up
+            solvers.reset(ts.getSNES().getKSP())
         if J.handle != Pm.handle:
             J.assemble()
 

@@ -17,6 +17,9 @@ SOLVER_NAMES = ("auto", "direct", "redundant", "bjacobi", "fieldsplit_additive",
 KSP_RTOL = {"ts": 1e-8, "init": 1e-8, "steady": 1e-10, "eig": 1e-12}
 # fieldsplit_symmetric in the time steps: an inexact Newton step (docs/solvers.md)
 KSP_RTOL_SYMMETRIC_TS = 1e-5
+# ... and its algebraic blocks (flow, myosin) by the transport blocks' ILU/ASM, not by LU
+# (benchmarks/README.md, "Issue 16", item 3: what ran in every 2-D run since 2026-12-16)
+SYMMETRIC_TS_APPROXIMATE_ALGEBRAIC = True
 
 # the role of a KSP from the end of its options prefix (anything else: the time steps, "ts")
 ROLE_BY_PREFIX = (("eig_", "eig"), ("steady_", "steady"), ("init_", "init"))

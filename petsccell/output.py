@@ -164,7 +164,9 @@ class RunWriter:
         if not self.buf:
             return
         k = len(self.buf)
-        for name, ds in self.ds.items():
+        # /t last: a reader of the live file (SWMR) that takes len(/t) as the number of
+        # records finds every other record dataset at least that long and those rows written
+        for name, ds in sorted(self.ds.items(), key=lambda kv: kv[0] == "t"):
             ds.resize(self.n + k, axis=0)
             ds[self.n:self.n + k] = np.array([r[name] for r in self.buf])
         self.n += k

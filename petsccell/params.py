@@ -214,11 +214,10 @@ PARAMS = [
           "(1 to -ts_bdf_order, default 4) whose local-error estimate allows the largest next step, as "
           "scipy's BDF and DASSL do (run.BDFOrderController; default: the fixed order -ts_bdf_order, 2)",
           kind="bool", group="run"),
-    Param("pc_reset", True, "", "reset the linear solver (KSPReset) when the Jacobian's pattern grows; "
-          "PCFIELDSPLIT then makes every block PETSc's default (ILU) and forgets the sub-solvers of "
-          "-cell_solver; 0: no reset, PCSetUp redoes the symbolic set-up and keeps them (with "
-          "fieldsplit_symmetric's LU blocks fewer FGMRES iterations but more time on the 2-D cell: "
-          "benchmarks/README.md)", kind="bool", group="run"),
+    Param("pc_reset", True, "", "reset the linear solver (KSPReset) when the Jacobian's pattern grows "
+          "(the fieldsplit sub-solvers then read their options again: solvers.reset); 0: no reset, "
+          "PCSetUp redoes the symbolic set-up (1 rank only: on n ranks ASM and block Jacobi cannot "
+          "follow the growth; docs/solvers.md)", kind="bool", group="run"),
     # --- end time integration ---
     # --- Jacobian reuse (issue 16; run.JacobianReuse, benchmarks/README.md) ---
     Param("jacobian_reuse", 0, "", "lagged Jacobian: the IJacobian is A + shift M with the exact shift "

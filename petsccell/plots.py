@@ -58,11 +58,18 @@ def headline_series(f):
 
 def _load(path, index=-1):
     with open_run(path) as f:
+        # the records are those of /t (a file being written has its other record datasets
+        # at least as long: output.RunWriter.flush writes /t last)
+        t = f["t"][:]
+        n = len(t)
+        if not -n <= index < n:
+            raise OutputError(f"'{path}' has {n} records: no record {index}")
+        index = index % n
         head, series = headline_series(f)
-        d = {"t": f["t"][:], "head": series, "headline": head, "x": f["x"][:], "x_faces": f["x_faces"][:],
+        d = {"t": t, "head": series[:n], "headline": head, "x": f["x"][:], "x_faces": f["x_faces"][:],
              "fields": {k: f["fields"][k][index] for k in f["fields"]},
              "F": f["force/F"][index] if "force/F" in f else None,
-             "tips": {k: f["tips"][k][:] for k in f["tips"]} if "tips" in f else {},
+             "tips": {k: f["tips"][k][:n] for k in f["tips"]} if "tips" in f else {},
              "title": str(f.attrs.get("command_line", path)),
              "a_max": float(f.attrs.get("param:a_max", 800.0)),
              "kappa": float(f.attrs.get("param:kappa", 1.0))}
@@ -148,4 +155,5 @@ def plot_run(path, png, index=-1, run_id=""):
 def vb_series(path):
     """(t, headline records) of a run file (1-D: v_b)."""
     with open_run(path) as f:
-        return np.asarray(f["t"][:]), headline_series(f)[1]
+        t = np.asarray(f["t"][:])
+        return t, headline_series(f)[1][:len(t)]

@@ -176,10 +176,11 @@ def trajectory(path, png, run_id=""):
     import matplotlib.pyplot as plt
     with _open(path) as f:
         t = f["t"][:]
-        c = f["centroid"][:] if "centroid" in f else np.zeros((len(t), 2))
-        V = f["globals/V"][:] if "globals/V" in f else np.zeros((len(t), 2))
-        area = f["area"][:] if "area" in f else np.full(len(t), np.nan)
-        diag = {k: f["diagnostics"][k][:] for k in (f["diagnostics"] if "diagnostics" in f else [])
+        n = len(t)             # the records of /t (a file being written: the others are at least as long)
+        c = f["centroid"][:n] if "centroid" in f else np.zeros((n, 2))
+        V = f["globals/V"][:n] if "globals/V" in f else np.zeros((n, 2))
+        area = f["area"][:n] if "area" in f else np.full(n, np.nan)
+        diag = {k: f["diagnostics"][k][:n] for k in (f["diagnostics"] if "diagnostics" in f else [])
                 if f["diagnostics"][k].ndim == 1}
     fig, ax = plt.subplots(2, 2, figsize=(10, 7))
     a = ax[0, 0]

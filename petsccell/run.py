@@ -373,7 +373,7 @@ class JacobianReuse:
         self._rej, self._fail = rej, fail
         if stale:
             if dae.eval_jacobian(t, X, Xdot, shift, P) and dae.pc_reset:
-                ts.getSNES().getKSP().reset()
+                solvers.reset(ts.getSNES().getKSP())
             self.A = self._last - shift * self.M
             self.step = step
             self.fresh += 1
@@ -453,6 +453,13 @@ class Simulation:
             rv = m.scale_vector(m.createGlobalVec())
             rv.set(float(rtol))
             ts.setTolerances(rtol=rv, atol=av)
+        pc_type = snes.getKSP().getPC().getType()
+        if not P.pc_reset and self.comm.getSize() > 1 and pc_type in ("fieldsplit", "asm", "bjacobi"):
+            # measured: PETSc error 60 "Cannot reuse matrix. wrong number of nonzeros" at the
+            # first pattern growth (the sub-matrices of the parallel blocks are reused)
+            raise ValueError(f"-cell_pc_reset 0 needs 1 rank with -pc_type {pc_type}: on "
+                             f"{self.comm.getSize()} ranks its sub-matrices cannot follow the Jacobian's "
+                             f"pattern growth (the default -cell_pc_reset 1 keeps the sub-solvers)")
         self.bdf_control = None
         if P.bdf_adapt_order:
             if ts.getType() != PETSc.TS.Type.BDF:

@@ -33,7 +33,7 @@ from __future__ import annotations
 import numpy as np
 from petsc4py import PETSc
 
-from .defaults import KSP_RTOL, KSP_RTOL_SYMMETRIC_TS, ROLE_BY_PREFIX
+from .defaults import KSP_RTOL, KSP_RTOL_SYMMETRIC_TS, ROLE_BY_PREFIX, SYMMETRIC_TS_APPROXIMATE_ALGEBRAIC
 from .defaults import SOLVER_NAMES as NAMES
 from .fields import split_groups
 from .options import OptionsManager
@@ -147,10 +147,12 @@ def ordering_for(dim):
     return "natural" if dim == 1 else "qmd"
 
 
-def expand(name, kinds, size, rtol=1e-8, pkg="?", ordering="qmd"):
+def expand(name, kinds, size, rtol=1e-8, pkg="?", ordering="qmd", approximate_algebraic=False):
     """The PETSc options (relative to the KSP's prefix) and the splits (split name ->
     list of field groups) of configuration ``name`` on ``size`` ranks, for field groups
-    ``kinds`` (``group_kinds``).  ``pkg``: the parallel direct package ('?' = this build's)."""
+    ``kinds`` (``group_kinds``).  ``pkg``: the parallel direct package ('?' = this build's).
+    ``approximate_algebraic``: the block configurations solve their algebraic groups as the
+    transport groups (ILU/ASM), not by a direct solve."""
     if pkg == "?":
         pkg = parallel_direct()
     name = resolve(name, size, pkg)
@@ -173,7 +175,8 @@ def expand(name, kinds, size, rtol=1e-8, pkg="?", ordering="qmd"):
                              f"only (zero diagonal block); use -cell_solver fieldsplit_schur")
         splits = [(g, [g]) for g in kinds]
         for g, k in kinds.items():
-            sub = _direct_opts(size, pkg, ordering) if k == "algebraic" else _transport_opts(size)
+            direct = k == "algebraic" and not approximate_algebraic
+            sub = _direct_opts(size, pkg, ordering) if direct else _transport_opts(size)
             opts.update({f"fieldsplit_{g}_{key}": v for key, v in sub.items()})
         return opts, splits
     if name in ("fieldsplit_schur", "fieldsplit_schur_amg"):
@@ -261,10 +264,13 @@ def configure(ksp, dae=None, solver=None, role=None):
         # nothing for AMG to coarsen (GAMG's setup fails on 2 ranks); ILU/ASM is exact there
         name = "fieldsplit_schur"
     kinds = group_kinds(*declarations(dae)) if name.startswith("fieldsplit") else {}
-    rtol = KSP_RTOL_SYMMETRIC_TS if (name == "fieldsplit_symmetric" and role == "ts") else KSP_RTOL[role]
-    opts, splits = expand(name, kinds, size, rtol=rtol, ordering=ordering_for(dae.layout.dim if dae else 1))
+    sym_ts = name == "fieldsplit_symmetric" and role == "ts"
+    rtol = KSP_RTOL_SYMMETRIC_TS if sym_ts else KSP_RTOL[role]
+    opts, splits = expand(name, kinds, size, rtol=rtol, ordering=ordering_for(dae.layout.dim if dae else 1),
+                          approximate_algebraic=sym_ts and SYMMETRIC_TS_APPROXIMATE_ALGEBRAIC)
     pc = ksp.getPC()
     _top_level(ksp, pc, opts)
+    ksp.setPreSolve(_reread_suboptions)       # after a ``reset``: the sub-solvers' options again
     manager = OptionsManager(ksp.getOptionsPrefix() or "")
     dm = pc.getDM()
     if dae is not None and dm.handle:
@@ -289,6 +295,29 @@ def configure(ksp, dae=None, solver=None, role=None):
         if dm.handle:
             dm.setCreateFieldDecomposition(decomposition)
     return manager.update({k: v for k, v in opts.items() if k not in _TOP})
+
+
+def reset(ksp):
+    """KSPReset (the Jacobian's pattern grew) such that the sub-solvers of a PCFIELDSPLIT read
+    their options again.  PCFIELDSPLIT calls its sub-KSPs' KSPSetFromOptions only at its
+    first set-up: after a reset its recreated sub-solvers were PETSc's defaults (ILU on every
+    block) and every -fieldsplit_* option, the user's and this module's, was ignored.  The
+    KSP's pre-solve hook (installed by ``configure``) sets the PC up and re-reads them before
+    the next solve (the options manager of ``configure`` is held around the solves)."""
+    ksp.reset()
+    ksp.setAttr("petsccell_reread", True)
+
+
+def _reread_suboptions(ksp, b, x):
+    if not ksp.getAttr("petsccell_reread"):
+        return
+    ksp.setAttr("petsccell_reread", None)
+    pc = ksp.getPC()
+    if pc.getType() != "fieldsplit":
+        return
+    ksp.setUp()
+    for sub in pc.getFieldSplitSubKSP():
+        sub.setFromOptions()
 
 
 def describe(ksp):

@@ -1,9 +1,8 @@
 """The options of issue 16 in the time integration (benchmarks/README.md):
 
-- the preconditioner after a growth of the Jacobian's pattern (``-cell_pc_reset 0``; the
-  default 1 keeps the KSPReset, which turns every PCFIELDSPLIT block into PETSc's default
-  ILU): PCSetUp redoes the symbolic set-up itself and keeps the sub-solvers that
-  ``-cell_solver fieldsplit_symmetric`` configured (LU on the flow and myosin blocks);
+- the preconditioner after a growth of the Jacobian's pattern: with the KSPReset
+  (``-cell_pc_reset 1``, the default; ``solvers.reset``) or without it (0: PCSetUp redoes
+  the symbolic set-up) the sub-solvers are the configured ones and the user's;
 - the variable-order TSBDF (``-cell_bdf_adapt_order``, ``run.BDFOrderController``): its
   local-error estimate is TSBDF's own, it uses the orders above 2, it delivers the accuracy
   its tolerance asks for, and it refuses a TS that is not BDF.
@@ -44,18 +43,37 @@ def _sub_pcs(sim):
 
 @pytest.mark.parametrize("reset", [False, True])
 def test_fieldsplit_subsolvers_survive_a_pattern_growth(reset):
-    """cell2d on 8 x 16 with fieldsplit_symmetric: the pattern grows in the first steps;
-    without the reset (-cell_pc_reset 0) the flow and myosin blocks are still solved by LU
-    afterwards; with it (the default) they are ILU."""
-    sim, st = _run("cell2d.opts", CELL2D + ["-cell_pc_reset", "1" if reset else "0"])
+    """cell2d on 8 x 16 with fieldsplit_symmetric: the pattern grows in the first steps.
+    The sub-solvers after it are the configured ones, with and without the reset
+    (-cell_pc_reset 1 | 0): in the time steps ILU on every block (the flow and myosin blocks
+    too: defaults.SYMMETRIC_TS_APPROXIMATE_ALGEBRAIC); and a user's -fieldsplit_* options
+    hold after the reset (before solvers.reset, PCFIELDSPLIT's recreated sub-solvers were
+    PETSc's defaults and the user's LU on the flow block silently became ILU)."""
+    flag = ["-cell_pc_reset", "1" if reset else "0"]
+    sim, st = _run("cell2d.opts", CELL2D + flag)
     assert sim.dae.counters["pattern_growth"] >= 1
-    pcs = _sub_pcs(sim)
-    want = "ilu" if reset else "lu"
-    assert pcs["fieldsplit_flow_"] == want and pcs["fieldsplit_myosin_"] == want, pcs
-    assert pcs["fieldsplit_actin_"] == "ilu"
-    if not reset:
-        # with LU on the flow block the outer FGMRES needs few iterations per Newton step
-        assert st["linear_its"] <= 4 * st["newton_its"], st
+    assert set(_sub_pcs(sim).values()) == {"ilu"}, _sub_pcs(sim)
+    user = {"fieldsplit_flow_pc_type": "lu", "fieldsplit_actin_pc_type": "jacobi"}
+    sim_u, st_u = _run("cell2d.opts", CELL2D + flag, petsc=user)
+    assert sim_u.dae.counters["pattern_growth"] >= 1
+    pcs = _sub_pcs(sim_u)
+    assert pcs["fieldsplit_flow_"] == "lu" and pcs["fieldsplit_actin_"] == "jacobi", pcs
+    assert pcs["fieldsplit_myosin_"] == "ilu" and pcs["fieldsplit_edge_"] == "ilu", pcs
+    # with LU on the flow block the outer FGMRES needs few iterations per Newton step
+    assert st_u["linear_its"] <= 4 * st_u["newton_its"] < st["linear_its"], (st_u, st)
+
+
+def test_reset_or_not_the_same_iterations_with_fieldsplit():
+    """With the sub-solvers kept over the reset, -cell_pc_reset 1 and 0 run the same
+    preconditioner: the same steps, Newton and FGMRES iterations, the same state to 1e-10
+    (cell2d, 8 x 16, fieldsplit_symmetric)."""
+    a, sa = _run("cell2d.opts", CELL2D + ["-cell_pc_reset", "0"])
+    b, sb = _run("cell2d.opts", CELL2D + ["-cell_pc_reset", "1"])
+    assert b.dae.counters["pattern_growth"] >= 1
+    for k in ("steps", "newton_its", "linear_its"):
+        assert sa[k] == sb[k], (k, sa[k], sb[k])
+    xa, xb = a.X.getArray(), b.X.getArray()
+    assert np.max(np.abs(xa - xb)) <= 1e-10 * np.max(np.abs(xa))
 
 
 def test_no_reset_gives_the_same_solution_with_a_direct_solver():
@@ -123,3 +141,21 @@ def test_pc_reset_is_the_default():
     """The default keeps the reset (the 2-D runs of docs/reproduction.md were made with it)."""
     P = params.from_options_file(os.path.join(ROOT, "options", "cell2d.opts"), [])
     assert P.pc_reset is True
+
+
+def test_no_reset_on_two_ranks_is_refused(tmp_path):
+    """-cell_pc_reset 0 with the fieldsplit blocks on 2 ranks: one line and exit 2 before
+    any output (it ended in PETSc error 60, 'Cannot reuse matrix', at the first pattern
+    growth); the default on 2 ranks runs and its blocks are the configured ASM/ILU."""
+    from helpers import run_cli
+    out = tmp_path / "r.h5"
+    base = ["-options_file", os.path.join(ROOT, "options", "cell2d.opts"), "-cell_Nr", "8", "-cell_Nphi", "16",
+            "-cell_t_final", "0.02", "-cell_output", str(out)]
+    r = run_cli(base + ["-cell_pc_reset", "0"], n=2)
+    assert r.returncode == 2 and "-cell_pc_reset 0 needs 1 rank" in r.stderr, r.stderr
+    assert "Traceback" not in r.stderr and not out.exists()
+    r = run_cli(base + ["-ksp_view"], n=2)
+    assert r.returncode == 0, r.stderr
+    views = r.stdout.split("PC Object: (fieldsplit_flow_)")
+    assert len(views) > 3                              # -ksp_view after every solve
+    assert "type: asm" in views[-1][:200], views[-1][:200]     # the last one: after the growth
