@@ -81,6 +81,12 @@ def start(P):
     return m, X
 
 
+def _shifts(S, P):
+    """S with the eigenvalue shifts of -cell_eig_shifts (``travelling.spectrum``)."""
+    S.eig_shifts = prm.eig_shifts(P)
+    return S
+
+
 def _vscale(dae):
     ph = dae.model.steady_phase()
     return dae.field_scales().get(ph.frame[0], 1.0)
@@ -108,7 +114,7 @@ def solve_2d(P, argv):
             rad = WaveDAE(m.model, m.comm)
             Xr = transfer(m, X, rad)
             rad.set_targets(Xr)
-            S0 = WaveSolver(rad)
+            S0 = _shifts(WaveSolver(rad), P)
             p0 = S0.solve(Xr)
             tm = rad.transient()
             spec = spectrum(tm, transfer(rad, p0.X, tm))
@@ -128,7 +134,7 @@ def solve_2d(P, argv):
             if not name:
                 raise prm.ParamError("-cell_tw_guess eig needs -cell_cont_param (the parameter to reach the wave in)")
             lam = prm.input_value(P, name)
-            S = WaveSolver(w, param=name)
+            S = _shifts(WaveSolver(w, param=name), P)
             q = S.solve_at_speed(Y, V)
             _say(f"  the wave at speed {V:g} has {name} = {q.lam:.8g}; natural steps to {name} = {lam:g}")
             steps = list(np.linspace(q.lam, lam, 5)[1:])
@@ -141,12 +147,12 @@ def solve_2d(P, argv):
             Y = transfer(m, Xr, w)
             w.set_targets(Y)
             _say(f"guess: the start state rotated by {math.degrees(ang):+.2f} deg (V along +x)")
-            S = WaveSolver(w)
+            S = _shifts(WaveSolver(w), P)
     else:
         w = WaveDAE(m.model, m.comm)
         Y = transfer(m, X, w)
         w.set_targets(Y)
-        S = WaveSolver(w)
+        S = _shifts(WaveSolver(w), P)
     p = S.solve(Y)
     S.classify(p)
     Xt = transfer(w, p.X, m)
@@ -177,7 +183,7 @@ def continue_2d(P, argv):
     rad = WaveDAE(m.model, m.comm)
     Xr = transfer(m, X, rad)
     rad.set_targets(Xr)
-    S = WaveSolver(rad, param=name, log=P.cont_log)
+    S = _shifts(WaveSolver(rad, param=name, log=P.cont_log), P)
     p0 = S.solve(Xr)
     S.classify(p0)
     _say(f"radial branch in {name} from {lam0:g} to {P.cont_to:g}: start {p0.headline} = {p0.value:+.3e}, "
@@ -218,6 +224,7 @@ def continue_2d(P, argv):
         tm = S._transient_model()
         try:
             SW, first = wave_start(S.m.model, pc.X, S.m, tm, vec, lam_c, name, [V1, 2 * V1], log=_say)
+            _shifts(SW, P)
             bt = branch_type(lam_c, slope, first)
             info.update(bt)
             _say(f"pitchfork: {bt['type']} ({name} - {name}_c = {bt['c2']:+.5e} V^2 {bt['c4']:+.3e} V^4, or "
@@ -253,7 +260,7 @@ def _continue_wave(P, argv, m, X, name, lo, hi, stem, run_id, t0):
     w = WaveDAE(m.model, m.comm, rotation=True)
     Y = transfer(m, Xr, w)
     w.set_targets(Y)
-    SW = WaveSolver(w, param=name, log=P.cont_log)
+    SW = _shifts(WaveSolver(w, param=name, log=P.cont_log), P)
     q = SW.solve(Y)
     _say(f"wave branch in {name} from {prm.input_value(P, name):g} to {P.cont_to:g}: start speed = {q.value:+.5e} "
          f"(the start state rotated by {ang * 180 / math.pi:+.2f} deg)")

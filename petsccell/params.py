@@ -293,6 +293,9 @@ PARAMS = [
     Param("cont_stability", True, "", "leading eigenvalues at each point (shift-invert Arnoldi)", kind="bool",
           group="continuation"),
     Param("cont_out", "", "", "output stem (default runs/cont_<param>)", kind="str", group="continuation"),
+    Param("eig_shifts", "0.05", "1/min", "2-D eigenvalues: comma-separated shifts of the shift-invert Arnoldi, "
+          "one iteration per shift (each finds the eigenvalues nearest it), the union classified",
+          kind="str", group="continuation"),
     Param("tw_guess", "run", "", "2-D solve: start from the run state (restart, else the model's initial state) "
           "or from the radial state plus a multiple of its rightmost n = 1 mode (eig)", kind="str",
           group="continuation", choices=("run", "eig")),
@@ -590,10 +593,32 @@ def build(values: dict | None = None, readings: dict | None = None) -> Params:
     derive(P)
     check_grid_size(P)
     check_perturbation(P)
+    eig_shifts(P)
     return P
 
 
 MAX_CELLS_2D = 1_000_000
+
+
+def eig_shifts(P):
+    """The shifts of -cell_eig_shifts [1/min] as a tuple of finite, distinct numbers."""
+    raw = str(P.eig_shifts)
+    out = []
+    for t in raw.split(","):
+        try:
+            v = float(t)
+        except ValueError:
+            raise ParamError(f"-cell_eig_shifts: '{raw}' is not a comma-separated list of numbers [1/min], "
+                             "e.g. 0.05,6") from None
+        if not math.isfinite(v):
+            raise ParamError(f"-cell_eig_shifts: '{t.strip()}' is not a finite number [1/min]")
+        if v == 0.0:
+            raise ParamError("-cell_eig_shifts: 0 is not a shift (the neutral modes are eigenvalues 0: "
+                             "the LU of the Jacobian would be singular)")
+        if v in out:
+            raise ParamError(f"-cell_eig_shifts: the shift {v:g} is given twice")
+        out.append(v)
+    return tuple(out)
 
 
 def check_grid_size(P):

@@ -393,8 +393,43 @@ def mode_rate(tdae, X, n=1, k=4, sigma=None, m=40):
     return mode_eigenvalues(tdae, X, n, k, **({} if sigma is None else {"sigma": sigma}), m=m)
 
 
-def spectrum(tdae, X, k=8, sigma=None, m=80, neutral_tol=1e-6):
+def _merge_shifts(runs, rel=1e-5):
+    """The union of the Ritz pairs of shift-invert Arnoldi at several shifts: ``runs`` is a
+    list of (sigma, eigenvalues, [(re, im) Vecs]).  A value of one shift that equals a value
+    kept from another shift to the Ritz accuracy, |z - z'| < rel max(|z - sigma|, |z' -
+    sigma'|) (the ``ritz_tol`` 1e-6 of the residual test bounds the error of lambda by about
+    1e-6 |lambda - sigma|), is the same eigenvalue: the copy nearer its own shift (the more
+    accurate) is kept, the other's Vecs destroyed; each kept value absorbs at most one value
+    of every other shift, so a multiple eigenvalue found twice by one shift stays double.
+    Returns (eigenvalues largest real part first, their Vecs, the shift each came from,
+    the number of merged duplicates)."""
+    cand = [(abs(z - s), s, complex(z), v) for s, lam, vecs in runs for z, v in zip(lam, vecs)]
+    cand.sort(key=lambda c: c[0])
+    kept, merged = [], 0                  # [dist, sigma, z, vecs, {shifts absorbed}]
+    for d, s, z, v in cand:
+        hit = None
+        for kk in kept:
+            if kk[1] != s and s not in kk[4] and abs(z - kk[2]) < rel * max(d, kk[0]):
+                hit = kk
+                break
+        if hit is None:
+            kept.append([d, s, z, v, set()])
+        else:
+            hit[4].add(s)
+            merged += 1
+            for o in v:
+                o.destroy()
+    kept.sort(key=lambda kk: -kk[2].real)
+    return ([kk[2] for kk in kept], [kk[3] for kk in kept], [kk[1] for kk in kept], merged)
+
+
+def spectrum(tdae, X, k=8, sigma=None, m=80, neutral_tol=1e-6, shifts=None):
     """Rightmost eigenvalues of the transient DAE ``tdae`` at the steady state X, classified.
+
+    ``shifts`` [1/min]: one shift-invert Arnoldi per shift (each returns the eigenvalues
+    nearest its shift), their union with the duplicates merged (``_merge_shifts``), then one
+    classification (-cell_eig_shifts; default the one shift ``sigma``, itself by default
+    ``stability.rightmost_eigenvalues``' 0.05/min).
 
     Returns a dict: ``regular`` (eigenvalues, largest real part first, of the modes that are
     not neutral), ``modes`` (their angular wavenumbers), ``neutral`` (list of (kind,
@@ -402,14 +437,20 @@ def spectrum(tdae, X, k=8, sigma=None, m=80, neutral_tol=1e-6):
     0 without the drift correction), 'rotation' (the mode is the rotation generator T X),
     'conserved:<name>' (it changes a conserved total: rate 0), 'path' (the lab-frame
     position of the frame: rate 0)), and ``vectors`` (real parts
-    of the regular modes' Ritz vectors, Vecs of tdae; the caller destroys them)."""
+    of the regular modes' Ritz vectors, Vecs of tdae; the caller destroys them), ``shifts``
+    ((shift, number of converged Ritz values it returned)) and ``merged`` (duplicates merged)."""
     sc = tdae.scale_vector(tdae.createGlobalVec())
     w = sc.copy()
     w.reciprocal()
     ph = tdae.model.steady_phase()
-    kw = {} if sigma is None else {"sigma": sigma}
-    with use_mumps("eig_"):
-        lam, vecs = rightmost_eigenvalues(tdae, X, k=k + 6, m=m, vectors=True, ritz_tol=1e-6, **kw)
+    runs = []
+    for s_ in ([sigma] if shifts is None else list(shifts)):
+        kw = {} if s_ is None else {"sigma": s_}
+        with use_mumps("eig_"):
+            lam, vecs = rightmost_eigenvalues(tdae, X, k=k + 6, m=m, vectors=True, ritz_tol=1e-6, **kw)
+        runs.append((0.0 if s_ is None else s_, lam, vecs))
+    found = [(s_, len(lam_)) for s_, lam_, _ in runs]
+    lam, vecs, _from, merged = _merge_shifts(runs)
     F0 = _functionals(tdae, X)
     T = rotation_vector(tdae, X)
     Tn = _wnorm(tdae, w, T)
@@ -440,7 +481,7 @@ def spectrum(tdae, X, k=8, sigma=None, m=80, neutral_tol=1e-6):
     # clusters of (numerically) equal eigenvalues: a neutral eigenvalue is often multiple
     # (translations; rotation and conserved totals at 0), and only the span of a cluster's
     # vectors is determined
-    out = {"regular": [], "modes": [], "neutral": [], "vectors": []}
+    out = {"regular": [], "modes": [], "neutral": [], "vectors": [], "shifts": found, "merged": merged}
     used = [False] * len(modes)
     scale_z = max(1.0, max((abs(m_[0]) for m_ in modes), default=1.0))
     for i in range(len(modes)):
@@ -546,6 +587,7 @@ class WaveSolver(SteadySolver):
         with use_mumps("steady_"):
             super().__init__(wave, param=param, log=log, tol=tol, max_it=max_it)
         self.k_eigs = 8
+        self.eig_shifts = None        # the shifts of ``spectrum`` (-cell_eig_shifts; None: its default)
 
     def newton(self, X):
         """``SteadySolver.newton``; a radial state (no rotation unknown) is then replaced by its
@@ -580,9 +622,9 @@ class WaveSolver(SteadySolver):
         if self.param and np.isfinite(p.lam):       # the parameter of the point, not the current one
             tm.set_param(self.param, p.lam)
         Xt = transfer(self.m, p.X, tm)
-        spec = spectrum(tm, Xt, k=k or self.k_eigs)
+        spec = spectrum(tm, Xt, k=k or self.k_eigs, shifts=self.eig_shifts)
         if not self.m.rotation:                  # a radial state: n = 1 by the restricted iteration
-            _n1_into(spec, tm, Xt)
+            _n1_into(spec, tm, Xt, self.eig_shifts)
         for v in spec["vectors"]:
             v.destroy()
         spec.pop("vectors")
@@ -703,23 +745,29 @@ def n1_rate(S, X, lam):
     tm = S._transient_model()
     tm.set_param(S.param, lam)
     Xt = transfer(S.m, X, tm)
-    spec = spectrum(tm, Xt, k=S.k_eigs)
-    _n1_into(spec, tm, Xt)
+    spec = spectrum(tm, Xt, k=S.k_eigs, shifts=S.eig_shifts)
+    _n1_into(spec, tm, Xt, S.eig_shifts)
     Xt.destroy()
     return p, spec
 
 
-def _n1_into(spec, tm, Xt):
+def _n1_into(spec, tm, Xt, shifts=None):
     """Replace the n = 1 entries of a radial state's spectrum by the rightmost n = 1 mode of
     the Arnoldi iteration restricted to n = 1 (reliable where the full spectrum is a dense
-    cluster of slow modes: the integrins of cell2d)."""
-    r = mode_rate(tm, Xt, 1)
+    cluster of slow modes: the integrins of cell2d).  The restricted iteration is at the
+    first shift only (it serves the crossing of zero); an n = 1 entry of the several-shift
+    spectrum right of its mode and nearer another shift than the first is kept (isolated,
+    far from the cluster)."""
+    r = mode_rate(tm, Xt, 1, sigma=shifts[0] if shifts else None)
     if not r:
         return
     z, v = r[0]
     for o in r[1:]:
         o[1].destroy()
-    keep = [i for i, nn in enumerate(spec["modes"]) if nn != 1]
+    s0 = shifts[0] if shifts else None
+    far = lambda x: (shifts is not None and len(shifts) > 1 and x.real > z.real + 1e-6 * max(1.0, abs(x))
+                     and min(abs(x - s) for s in shifts[1:]) < abs(x - s0))
+    keep = [i for i, nn in enumerate(spec["modes"]) if nn != 1 or far(spec["regular"][i])]
     for i, vv in enumerate(spec["vectors"]):
         if i not in keep:
             vv.destroy()
