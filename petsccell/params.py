@@ -293,7 +293,7 @@ PARAMS = [
     Param("cont_stability", True, "", "leading eigenvalues at each point (shift-invert Arnoldi)", kind="bool",
           group="continuation"),
     Param("cont_out", "", "", "output stem (default runs/cont_<param>)", kind="str", group="continuation"),
-    Param("eig_shifts", "0.05", "1/min", "2-D eigenvalues: comma-separated shifts of the shift-invert Arnoldi, "
+    Param("eig_shifts", "0.05,6", "1/min", "2-D eigenvalues: comma-separated shifts of the shift-invert Arnoldi, "
           "one iteration per shift (each finds the eigenvalues nearest it), the union classified",
           kind="str", group="continuation"),
     Param("tw_guess", "run", "", "2-D solve: start from the run state (restart, else the model's initial state) "

@@ -112,4 +112,4 @@ def test_bad_eig_shifts_exit_2(value, msg):
 def test_eig_shifts_in_help():
     r = run_cli(["-help"])
     line = [x for x in (r.stdout + r.stderr).splitlines() if "-cell_eig_shifts" in x]
-    assert len(line) == 1 and "[1/min]" in line[0] and "'0.05'" in line[0], line
+    assert len(line) == 1 and "[1/min]" in line[0] and "'0.05,6'" in line[0], line
