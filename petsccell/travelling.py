@@ -401,9 +401,25 @@ def _merge_shifts(runs, rel=1e-5):
     1e-6 |lambda - sigma|), is the same eigenvalue: the copy nearer its own shift (the more
     accurate) is kept, the other's Vecs destroyed; each kept value absorbs at most one value
     of every other shift, so a multiple eigenvalue found twice by one shift stays double.
+    Before that, a value nearer to another shift than to its own is dropped unless it lies
+    right of every value that shift returned.
     Returns (eigenvalues largest real part first, their Vecs, the shift each came from,
     the number of merged duplicates)."""
-    cand = [(abs(z - s), s, complex(z), v) for s, lam, vecs in runs for z, v in zip(lam, vecs)]
+    # a value nearer another shift s* than its own is kept only right of every value s*
+    # returned (there s* ran out; elsewhere s* has it more accurately: a far shift's copies of
+    # the neutral eigenvalues at 0 are off by ~1e-6 |sigma|, too much for their labels)
+    top = {s: max((complex(z).real for z in lam), default=None) for s, lam, _ in runs}
+    shifts = [s for s, _, _ in runs]
+    cand = []
+    for s, lam, vecs in runs:
+        for z, v in zip(lam, vecs):
+            z = complex(z)
+            near = min(shifts, key=lambda t: abs(z - t))
+            if near != s and top[near] is not None and z.real <= top[near]:
+                for o in v:
+                    o.destroy()
+                continue
+            cand.append((abs(z - s), s, z, v))
     cand.sort(key=lambda c: c[0])
     kept, merged = [], 0                  # [dist, sigma, z, vecs, {shifts absorbed}]
     for d, s, z, v in cand:
@@ -536,6 +552,24 @@ def spectrum(tdae, X, k=8, sigma=None, m=80, neutral_tol=1e-6, shifts=None):
                 gv = tdae.globals_of(modes[j][1])
                 sp.append(math.sqrt(sum((gv[g] / sc_.get(g, 1.0)) ** 2 for g in ph.path)))
             sp = np.array(sp)
+            # the rotation at a travelling wave: T X is a generalized eigenvector of the path
+            # (X_c' = V turns with V), so a rate eps != 0 of the rotation (the polar grid is not
+            # invariant under every rotation) makes the eigenvector T X + (dV/eps) e_Xc, its path
+            # part large: a vector whose part off the path is the rotation generator (w-cosine
+            # > 0.9) is the rotation, not the path
+            rot = []
+            for j in cl:
+                f_, g_ = natural(tdae, modes[j][1])
+                q = tdae.createGlobalVec()
+                tdae.scatter(f_, {k_: (0.0 if k_ in ph.path else val) for k_, val in g_.items()}, q)
+                nq = _wnorm(tdae, w, q)
+                rot.append(abs(_wdot(tdae, w, q, T)) / (nq * Tn) if nq > 1e-12 * nx and Tn > 0 else 0.0)
+                q.destroy()
+            rot = np.array(rot)
+            is_rot = (rot > 0.9) & (sp > 0.5 * nx)
+            if is_rot.any() and not any(lab == "rotation" for lab, _ in labels):
+                labels.append(("rotation", rot))
+                sp = np.where(is_rot, 0.0, sp)
             labels += [("path", sp)] * int(np.sum(sp > 0.5 * nx))
         # each label to the vector of the cluster that carries it most (greedy, no reuse)
         lab_of = {}

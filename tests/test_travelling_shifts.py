@@ -97,6 +97,13 @@ def test_merge_of_the_shifts_keeps_multiplicity_and_the_nearer_copy():
     runs = [(0.05, [0.01], [(_V(), _V())]), (6.0, [0.0101], [(_V(), _V())])]
     lam, _, _, merged = _merge_shifts(runs)
     assert merged == 0 and len(lam) == 2
+    # a far shift's copies of values near 0 (inaccurate, ~1e-6 x 30 off) are left to the shift
+    # near them, unless right of all it returned
+    _V.dead = 0
+    runs = [(0.05, [1e-5, -0.01], [(_V(), _V()), (_V(), _V())]),
+            (30.0, [1e-5 + 1e-7j, 2e-6, 0.5], [(_V(), _V()), (_V(), _V()), (_V(), _V())])]
+    lam, _, src, merged = _merge_shifts(runs)
+    assert lam == [0.5, 1e-5, -0.01] and src == [30.0, 0.05, 0.05] and merged == 0 and _V.dead == 4
 
 
 @pytest.mark.parametrize("value, msg", [("0.05,six", "comma-separated"), ("0.05,0.05", "twice"),
