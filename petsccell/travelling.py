@@ -393,8 +393,59 @@ def mode_rate(tdae, X, n=1, k=4, sigma=None, m=40):
     return mode_eigenvalues(tdae, X, n, k, **({} if sigma is None else {"sigma": sigma}), m=m)
 
 
-def spectrum(tdae, X, k=8, sigma=None, m=80, neutral_tol=1e-6):
+def _merge_shifts(runs, rel=1e-5):
+    """The union of the Ritz pairs of shift-invert Arnoldi at several shifts: ``runs`` is a
+    list of (sigma, eigenvalues, [(re, im) Vecs]).  A value of one shift that equals a value
+    kept from another shift to the Ritz accuracy, |z - z'| < rel max(|z - sigma|, |z' -
+    sigma'|) (the ``ritz_tol`` 1e-6 of the residual test bounds the error of lambda by about
+    1e-6 |lambda - sigma|), is the same eigenvalue: the copy nearer its own shift (the more
+    accurate) is kept, the other's Vecs destroyed; each kept value absorbs at most one value
+    of every other shift, so a multiple eigenvalue found twice by one shift stays double.
+    Before that, a value nearer to another shift than to its own is dropped unless it lies
+    right of every value that shift returned.
+    Returns (eigenvalues largest real part first, their Vecs, the shift each came from,
+    the number of merged duplicates)."""
+    # a value nearer another shift s* than its own is kept only right of every value s*
+    # returned (there s* ran out; elsewhere s* has it more accurately: a far shift's copies of
+    # the neutral eigenvalues at 0 are off by ~1e-6 |sigma|, too much for their labels)
+    top = {s: max((complex(z).real for z in lam), default=None) for s, lam, _ in runs}
+    shifts = [s for s, _, _ in runs]
+    cand = []
+    for s, lam, vecs in runs:
+        for z, v in zip(lam, vecs):
+            z = complex(z)
+            near = min(shifts, key=lambda t: abs(z - t))
+            if near != s and top[near] is not None and z.real <= top[near]:
+                for o in v:
+                    o.destroy()
+                continue
+            cand.append((abs(z - s), s, z, v))
+    cand.sort(key=lambda c: c[0])
+    kept, merged = [], 0                  # [dist, sigma, z, vecs, {shifts absorbed}]
+    for d, s, z, v in cand:
+        hit = None
+        for kk in kept:
+            if kk[1] != s and s not in kk[4] and abs(z - kk[2]) < rel * max(d, kk[0]):
+                hit = kk
+                break
+        if hit is None:
+            kept.append([d, s, z, v, set()])
+        else:
+            hit[4].add(s)
+            merged += 1
+            for o in v:
+                o.destroy()
+    kept.sort(key=lambda kk: -kk[2].real)
+    return ([kk[2] for kk in kept], [kk[3] for kk in kept], [kk[1] for kk in kept], merged)
+
+
+def spectrum(tdae, X, k=8, sigma=None, m=80, neutral_tol=1e-6, shifts=None):
     """Rightmost eigenvalues of the transient DAE ``tdae`` at the steady state X, classified.
+
+    ``shifts`` [1/min]: one shift-invert Arnoldi per shift (each returns the eigenvalues
+    nearest its shift), their union with the duplicates merged (``_merge_shifts``), then one
+    classification (-cell_eig_shifts; default the one shift ``sigma``, itself by default
+    ``stability.rightmost_eigenvalues``' 0.05/min).
 
     Returns a dict: ``regular`` (eigenvalues, largest real part first, of the modes that are
     not neutral), ``modes`` (their angular wavenumbers), ``neutral`` (list of (kind,
@@ -402,14 +453,20 @@ def spectrum(tdae, X, k=8, sigma=None, m=80, neutral_tol=1e-6):
     0 without the drift correction), 'rotation' (the mode is the rotation generator T X),
     'conserved:<name>' (it changes a conserved total: rate 0), 'path' (the lab-frame
     position of the frame: rate 0)), and ``vectors`` (real parts
-    of the regular modes' Ritz vectors, Vecs of tdae; the caller destroys them)."""
+    of the regular modes' Ritz vectors, Vecs of tdae; the caller destroys them), ``shifts``
+    ((shift, number of converged Ritz values it returned)) and ``merged`` (duplicates merged)."""
     sc = tdae.scale_vector(tdae.createGlobalVec())
     w = sc.copy()
     w.reciprocal()
     ph = tdae.model.steady_phase()
-    kw = {} if sigma is None else {"sigma": sigma}
-    with use_mumps("eig_"):
-        lam, vecs = rightmost_eigenvalues(tdae, X, k=k + 6, m=m, vectors=True, ritz_tol=1e-6, **kw)
+    runs = []
+    for s_ in ([sigma] if shifts is None else list(shifts)):
+        kw = {} if s_ is None else {"sigma": s_}
+        with use_mumps("eig_"):
+            lam, vecs = rightmost_eigenvalues(tdae, X, k=k + 6, m=m, vectors=True, ritz_tol=1e-6, **kw)
+        runs.append((0.0 if s_ is None else s_, lam, vecs))
+    found = [(s_, len(lam_)) for s_, lam_, _ in runs]
+    lam, vecs, _from, merged = _merge_shifts(runs)
     F0 = _functionals(tdae, X)
     T = rotation_vector(tdae, X)
     Tn = _wnorm(tdae, w, T)
@@ -440,7 +497,7 @@ def spectrum(tdae, X, k=8, sigma=None, m=80, neutral_tol=1e-6):
     # clusters of (numerically) equal eigenvalues: a neutral eigenvalue is often multiple
     # (translations; rotation and conserved totals at 0), and only the span of a cluster's
     # vectors is determined
-    out = {"regular": [], "modes": [], "neutral": [], "vectors": []}
+    out = {"regular": [], "modes": [], "neutral": [], "vectors": [], "shifts": found, "merged": merged}
     used = [False] * len(modes)
     scale_z = max(1.0, max((abs(m_[0]) for m_ in modes), default=1.0))
     for i in range(len(modes)):
@@ -495,6 +552,24 @@ def spectrum(tdae, X, k=8, sigma=None, m=80, neutral_tol=1e-6):
                 gv = tdae.globals_of(modes[j][1])
                 sp.append(math.sqrt(sum((gv[g] / sc_.get(g, 1.0)) ** 2 for g in ph.path)))
             sp = np.array(sp)
+            # the rotation at a travelling wave: T X is a generalized eigenvector of the path
+            # (X_c' = V turns with V), so a rate eps != 0 of the rotation (the polar grid is not
+            # invariant under every rotation) makes the eigenvector T X + (dV/eps) e_Xc, its path
+            # part large: a vector whose part off the path is the rotation generator (w-cosine
+            # > 0.9) is the rotation, not the path
+            rot = []
+            for j in cl:
+                f_, g_ = natural(tdae, modes[j][1])
+                q = tdae.createGlobalVec()
+                tdae.scatter(f_, {k_: (0.0 if k_ in ph.path else val) for k_, val in g_.items()}, q)
+                nq = _wnorm(tdae, w, q)
+                rot.append(abs(_wdot(tdae, w, q, T)) / (nq * Tn) if nq > 1e-12 * nx and Tn > 0 else 0.0)
+                q.destroy()
+            rot = np.array(rot)
+            is_rot = (rot > 0.9) & (sp > 0.5 * nx)
+            if is_rot.any() and not any(lab == "rotation" for lab, _ in labels):
+                labels.append(("rotation", rot))
+                sp = np.where(is_rot, 0.0, sp)
             labels += [("path", sp)] * int(np.sum(sp > 0.5 * nx))
         # each label to the vector of the cluster that carries it most (greedy, no reuse)
         lab_of = {}
@@ -546,6 +621,7 @@ class WaveSolver(SteadySolver):
         with use_mumps("steady_"):
             super().__init__(wave, param=param, log=log, tol=tol, max_it=max_it)
         self.k_eigs = 8
+        self.eig_shifts = None        # the shifts of ``spectrum`` (-cell_eig_shifts; None: its default)
 
     def newton(self, X):
         """``SteadySolver.newton``; a radial state (no rotation unknown) is then replaced by its
@@ -580,9 +656,9 @@ class WaveSolver(SteadySolver):
         if self.param and np.isfinite(p.lam):       # the parameter of the point, not the current one
             tm.set_param(self.param, p.lam)
         Xt = transfer(self.m, p.X, tm)
-        spec = spectrum(tm, Xt, k=k or self.k_eigs)
+        spec = spectrum(tm, Xt, k=k or self.k_eigs, shifts=self.eig_shifts)
         if not self.m.rotation:                  # a radial state: n = 1 by the restricted iteration
-            _n1_into(spec, tm, Xt)
+            _n1_into(spec, tm, Xt, self.eig_shifts)
         for v in spec["vectors"]:
             v.destroy()
         spec.pop("vectors")
@@ -703,23 +779,29 @@ def n1_rate(S, X, lam):
     tm = S._transient_model()
     tm.set_param(S.param, lam)
     Xt = transfer(S.m, X, tm)
-    spec = spectrum(tm, Xt, k=S.k_eigs)
-    _n1_into(spec, tm, Xt)
+    spec = spectrum(tm, Xt, k=S.k_eigs, shifts=S.eig_shifts)
+    _n1_into(spec, tm, Xt, S.eig_shifts)
     Xt.destroy()
     return p, spec
 
 
-def _n1_into(spec, tm, Xt):
+def _n1_into(spec, tm, Xt, shifts=None):
     """Replace the n = 1 entries of a radial state's spectrum by the rightmost n = 1 mode of
     the Arnoldi iteration restricted to n = 1 (reliable where the full spectrum is a dense
-    cluster of slow modes: the integrins of cell2d)."""
-    r = mode_rate(tm, Xt, 1)
+    cluster of slow modes: the integrins of cell2d).  The restricted iteration is at the
+    first shift only (it serves the crossing of zero); an n = 1 entry of the several-shift
+    spectrum right of its mode and nearer another shift than the first is kept (isolated,
+    far from the cluster)."""
+    r = mode_rate(tm, Xt, 1, sigma=shifts[0] if shifts else None)
     if not r:
         return
     z, v = r[0]
     for o in r[1:]:
         o[1].destroy()
-    keep = [i for i, nn in enumerate(spec["modes"]) if nn != 1]
+    s0 = shifts[0] if shifts else None
+    far = lambda x: (shifts is not None and len(shifts) > 1 and x.real > z.real + 1e-6 * max(1.0, abs(x))
+                     and min(abs(x - s) for s in shifts[1:]) < abs(x - s0))
+    keep = [i for i, nn in enumerate(spec["modes"]) if nn != 1 or far(spec["regular"][i])]
     for i, vv in enumerate(spec["vectors"]):
         if i not in keep:
             vv.destroy()
