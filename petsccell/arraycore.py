@@ -270,6 +270,9 @@ class ArrayDAE:
     of a location hold their field's scale and get identity rows, as on the DMDA.  For
     tests, the linear-mode analysis and small runs."""
 
+    lu_ordering = None       # the sparse LU's PETSc ordering (None: natural below 6000 unknowns, else nd)
+    lu_package = None        # a factor package for it (None: PETSc's own)
+
     def __init__(self, model):
         self.model = model
         self.grid = model.grid()
@@ -385,8 +388,10 @@ class ArrayDAE:
             c = np.concatenate([c, idx])
             v = np.concatenate([v, np.ones(len(idx))])
         # the natural order is banded (bandwidth ~ the points of the last dim times the
-        # fields): cheapest for small grids
-        return coo_lu(self.n, r, c, v, ordering="natural" if self.n < 6000 else "nd")
+        # fields): cheapest for small grids, and for any Nr when the last dim is narrow
+        # (lu_ordering = "natural": rest2d's radial studies on N_r x 8 / 16)
+        order = self.lu_ordering or (None if self.lu_package else "natural" if self.n < 6000 else "nd")
+        return coo_lu(self.n, r, c, v, ordering=order, package=self.lu_package)
 
     @staticmethod
     def _solve(ksp, A, b):

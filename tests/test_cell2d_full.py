@@ -464,3 +464,32 @@ def test_mode_blocks_are_eigenvalues_of_the_whole_linearization(vector):
         assert miss.max() < 1e-6, miss.max()
     else:
         assert miss.max() > 1e-4, miss.max()
+
+
+def test_onset_secant_on_rest_states_matches_the_branch_point_tool():
+    """rest2d.rate_crossing on RestFamily (rest states warm-started across m_f0 with the myosin
+    total of each m_f0's initial state, projected on n = 0) locates the n = 1 onset of
+    options/cell2d_full.opts on 8 x 16 where the branch-point tool (travelling.locate_crossing,
+    the DMDA core's restricted Arnoldi) does: 2.26450 uM (docs/cell2d.md) to 1e-4 uM; the
+    dense rate there is zero to 1e-8/min, the rest states are steady and have the target
+    myosin totals, and a cold rest state at the onset is the warm-started one."""
+    from petsccell.rest2d import RestFamily, myosin_total, rate_crossing, rest_state
+    from petsccell.studies.cell2d_full import maker_mf
+    make = maker_mf([])
+    fam = RestFamily(make, 8, 16)
+    c, slope, k = rate_crossing(fam, 2.2, 2.4)
+    assert abs(c - 2.26450) < 1e-4, c
+    assert 3e-3 < slope < 7e-3 and k <= 12
+    assert abs(fam.rate(c).real) < 1e-8
+    for mf, (A, x) in fam.states.items():
+        m = A.model
+        assert np.abs(A.residual(0.0, x, np.zeros(A.n))).max() < 1e-8
+        target = myosin_total(A, A.pack(*m.initial_fields()))
+        # the steps of 1e9 min keep the totals to the Newton tolerance times the step (measured
+        # 2e-8 relative: 5e-8 uM of m_f0, far below the 1e-4 uM asserted for the onset)
+        assert abs(myosin_total(A, x) - target) < 1e-7 * target, mf
+    # the warm start is not what sets the answer: a cold rest state at c
+    m = make(8, 16, c)
+    Ac, xc, _ = rest_state(m)
+    A, x = fam.state(c)
+    assert np.abs(xc - x).max() < 1e-6 * np.abs(x).max()

@@ -103,7 +103,8 @@ def rest(sets, gr, ns, extra):
         rows = []
         for Nr, Nphi in gr:
             t0 = time.time()
-            A, x = rest_on_grid(make, Nr, Nphi)
+            # Newton's tolerance 1e-9, 1e-8 from N_r = 128 on (it stalls at round-off above 1e-9 there)
+            A, x = rest_on_grid(make, Nr, Nphi, tol=1e-9 if Nr < 128 else 1e-8)
             m = A.model
             f, g = A.unpack(x)
             mb = f["Sm_b"] / f["S"]
@@ -121,6 +122,107 @@ def rest(sets, gr, ns, extra):
             rows.append(row)
             print(row, flush=True)
         append_rows("rest", rows)
+
+
+REFINE_COLS = ("set", "grid", "Nr", "Nphi", "dr [um]", "m_f0_c [uM]", "d rate/dm_f0 [1/(min uM)]", "evaluations",
+               "theta c/e", "m_b c/e [uM]", "m_f e [uM]", "c_sa c/e [1/um2]", "V_in [um/min]", "r tip [Pa min/um]",
+               "D [Pa]", "p c/e [Pa]", "dv_r/dr e [1/min]", "Newton tol", "sym change / residual", "wall [s]")
+
+
+def maker_mf(toks):
+    """make(Nr, Nphi, m_f0) -> the model of options/cell2d_full.opts with toks, noise off."""
+    from .. import study
+    from ..cell2d_full import Cell2DFull
+
+    def make(Nr, Nphi, mf):
+        P = study.config(OPTS, *toks, "-cell_m_f0", repr(float(mf)), "-cell_Nr", str(Nr), "-cell_Nphi", str(Nphi),
+                         "-cell_noise_amp", "0").params()
+        return Cell2DFull(P)
+    return make
+
+
+def refine(sets, gr, extra, bracket, tol=1e-6):
+    """The n = 1 onset m_f0_c of the rest state (rest2d.rate_crossing on the dense n = 1 block)
+    on each grid, with the rest state's edge layers there (rest2d.rest_profile); rows into
+    runs/cell2d_full/onset_refine.csv and the tables (increments, observed orders) into
+    onset_refine.md.  The start of each grid's secant: the previous grid's onset and +0.05 uM
+    (the first: ``bracket``)."""
+    from ..rest2d import RestFamily, rate_crossing, rest_profile
+    for s in sets:
+        make = maker_mf(tokens_of([s], extra))
+        a, b = bracket
+        for Nr, Nphi in gr:
+            t0 = time.time()
+            fam = RestFamily(make, Nr, Nphi)
+            c, slope, k = rate_crossing(fam, a, b, tol=tol)
+            a, b = c, c + 0.05
+            q = rest_profile(*fam.state(c))
+            asym = max(fam.asym.values())
+            row = {"set": " ".join([s] + list(extra)), "grid": f"{Nr}x{Nphi}", "Nr": Nr, "Nphi": Nphi,
+                   "dr [um]": f"{q['dr']:.4f}", "m_f0_c [uM]": f"{c:.6f}", "d rate/dm_f0 [1/(min uM)]": f"{slope:.3e}",
+                   "evaluations": k, "theta c/e": f"{q['theta_c']:.4f}/{q['theta_e']:.4f}",
+                   "m_b c/e [uM]": f"{q['m_b_c']:.3f}/{q['m_b_e']:.3f}", "m_f e [uM]": f"{q['m_f_e']:.4f}",
+                   "c_sa c/e [1/um2]": f"{q['c_sa_c']:.0f}/{q['c_sa_e']:.1f}", "V_in [um/min]": f"{q['V_in']:.4f}",
+                   "r tip [Pa min/um]": f"{q['r_tip']:.2f}", "D [Pa]": f"{q['D']:.3f}",
+                   "p c/e [Pa]": f"{q['p_c']:.3f}/{q['p_b']:.3f}", "dv_r/dr e [1/min]": f"{q['dvr_e']:.4f}",
+                   "Newton tol": f"{fam.tol:g}", "sym change / residual": f"{asym[0]:.1e}/{asym[1]:.1e}",
+                   "wall [s]": f"{time.time() - t0:.0f}"}
+            print(row, flush=True)
+            write_refine([row])
+
+
+def write_refine(rows):
+    """Merge rows into onset_refine.csv (key: set, grid) and rewrite onset_refine.md: every row,
+    then per set the radial series (fixed Nphi) and the angular series (fixed Nr) with the
+    increments of m_f0_c and the observed order log2(d_k/d_{k+1}) (grids refined by 2)."""
+    import fcntl
+    os.makedirs(OUT, exist_ok=True)
+    with open(os.path.join(OUT, ".onset_refine.lock"), "w") as lk:    # several refine jobs at once
+        fcntl.flock(lk, fcntl.LOCK_EX)
+        _write_refine(rows)
+
+
+def _write_refine(rows):
+    from ..provenance import code_state
+    path = os.path.join(OUT, "onset_refine.csv")
+    old = []
+    if os.path.exists(path):
+        with open(path) as fh:
+            old = list(csv.DictReader(fh))
+    keys = {(r["set"], r["grid"]) for r in rows}
+    allr = [r for r in old if (r["set"], r["grid"]) not in keys] + [{k: str(v) for k, v in r.items()} for r in rows]
+    with open(path, "w", newline="") as fh:
+        w = csv.DictWriter(fh, fieldnames=REFINE_COLS)
+        w.writeheader()
+        for r in allr:
+            w.writerow(r)
+    with open(os.path.join(OUT, "onset_refine.md"), "w") as fh:
+        fh.write(f"`python runs/cell2d_full_study.py refine SET --grids ...` ({code_state()}, 2-core project VM shared "
+                 f"with other jobs, 1 rank, {time.strftime('%Y-%m-%d')}): the n = 1 onset m_f0_c of the rest state (a "
+                 "steady state; the m_f0 where the rightmost eigenvalue of the dense n = 1 mode block crosses zero, "
+                 "rest2d.rate_crossing to 1e-6 uM) and the rest state there (column 0: the centre and edge cells, "
+                 "the edge face's V_in, tip resistance r and drive D, the edge-face pressure p_b: rest2d.rest_profile)\n\n")
+        fh.write("| " + " | ".join(REFINE_COLS) + " |\n|" + "---|" * len(REFINE_COLS) + "\n")
+        for r in allr:
+            fh.write("| " + " | ".join(r.get(c, "") for c in REFINE_COLS) + " |\n")
+        for st in dict.fromkeys(r["set"] for r in allr):
+            rs = [r for r in allr if r["set"] == st]
+            for label, fix, var in (("radial", "Nphi", "Nr"), ("angular", "Nr", "Nphi")):
+                for val in sorted({int(r[fix]) for r in rs}):
+                    ser = sorted((r for r in rs if int(r[fix]) == val), key=lambda r: int(r[var]))
+                    if len(ser) < 2:
+                        continue
+                    fh.write(f"\n{label} refinement, {st}, {fix} = {val}:\n\n| {var} | m_f0_c [uM] | increment | "
+                             "observed order | theta e | m_b e | c_sa e | V_in | r tip | p e | dv_r/dr e |\n"
+                             "|---|---|---|---|---|---|---|---|---|---|---|\n")
+                    m = [float(r["m_f0_c [uM]"]) for r in ser]
+                    d = [float("nan")] + [m[i] - m[i - 1] for i in range(1, len(m))]
+                    for i, r in enumerate(ser):
+                        p = (np.log2(abs(d[i - 1] / d[i])) if i >= 2 and d[i] != 0 else float("nan"))
+                        fh.write(f"| {r[var]} | {m[i]:.6f} | {d[i]:+.6f} | {p:.2f} | {r['theta c/e'].split('/')[1]} | "
+                                 f"{r['m_b c/e [uM]'].split('/')[1]} | {r['c_sa c/e [1/um2]'].split('/')[1]} | "
+                                 f"{r['V_in [um/min]']} | {r['r tip [Pa min/um]']} | {r['p c/e [Pa]'].split('/')[1]} | "
+                                 f"{r['dv_r/dr e [1/min]']} |\n")
 
 
 def homog(sets, gr, ns, extra):
@@ -279,12 +381,13 @@ def main(argv=None):
         print(summary(cli_run(argv[1], argv[2:])))
         return
     ap = argparse.ArgumentParser()
-    ap.add_argument("what", choices=("rest", "homog", "bulk", "integrins", "onset", "run"))
+    ap.add_argument("what", choices=("rest", "homog", "bulk", "integrins", "onset", "run", "refine"))
     ap.add_argument("sets", nargs="*")
     ap.add_argument("--grids", default="16x32,32x64")
     ap.add_argument("--ns", default="0-8")
     ap.add_argument("--extra", default="", help="-cell_ tokens added to every set, comma-separated")
     ap.add_argument("--t_final", type=float, default=10.0)
+    ap.add_argument("--bracket", default="2.2,2.4", help="refine: the first grid's two starting m_f0 [uM]")
     a = ap.parse_args(argv)
     if a.what == "onset":
         onset(a.sets[0], grids(a.grids), a.t_final)
@@ -298,5 +401,7 @@ def main(argv=None):
         homog(a.sets, grids(a.grids), ns_of(a.ns), extra)
     elif a.what == "bulk":
         bulk(a.sets, extra)
+    elif a.what == "refine":
+        refine(a.sets or ["experiment"], grids(a.grids), extra, tuple(float(v) for v in a.bracket.split(",")))
     else:
         integrins_table()
