@@ -206,7 +206,11 @@ def test_a_second_signal_ends_the_run_at_once_and_the_file_still_opens(tmp_path)
 
 def _under_mpiexec(tmp_path, name):
     out = tmp_path / f"{name}.h5"
-    p = subprocess.Popen(["mpiexec", "--allow-run-as-root", "--oversubscribe", "-n", "2", PETSCCELL, "-cell_N", "50",
+    # Open MPI 4.1 on a signal to mpiexec: SIGCONT, odls_base_sigkill_timeout seconds (default 1),
+    # SIGTERM, as long again, SIGKILL (docs/usage.md); 5 s for the ranks' clean stop on a loaded
+    # machine (with the default 1 s the test failed once in the full suite: the ranks were killed)
+    p = subprocess.Popen(["mpiexec", "--allow-run-as-root", "--oversubscribe", "--mca", "odls_base_sigkill_timeout",
+                          "5", "-n", "2", PETSCCELL, "-cell_N", "50",
                           "-cell_t_final", "5000", "-cell_output_dt", "0.01", "-cell_progress", "0",
                           "-cell_output", str(out)], cwd=ROOT, env=clean_env(), stdout=subprocess.PIPE,
                          stderr=subprocess.PIPE, text=True)
