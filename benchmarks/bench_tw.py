@@ -150,13 +150,18 @@ def eig_compare(SW, q, k=8):
     """The rightmost eigenvalues of the transient DAE at the wave q: the hand-written
     shift-invert Arnoldi (``stability.rightmost_eigenvalues``, sigma = 0.05, 80 vectors,
     MUMPS) against SLEPc (Krylov-Schur, shift-and-invert at the same sigma, MUMPS) on the
-    same matrices; prints the eigenvalues and the seconds of each (one process, in turn)."""
+    same matrices; prints the eigenvalues and the seconds of each (one process, in turn).
+    Both factor by MUMPS (the hand-written one as ``travelling.spectrum`` does, ``use_mumps``:
+    without it the 1-rank default, PETSc's own LU in the qmd order, made the hand-written one
+    8x slower than SLEPc on Keller-Segel 64 x 128: benchmarks/README.md, "SLEPc")."""
     from petsccell.stability import rightmost_eigenvalues
+    from petsccell.travelling import use_mumps
     tm = SW._transient_model()
     tm.set_param(SW.param, q.lam)
     Xt = transfer(SW.m, q.X, tm)
     t0 = time.perf_counter()
-    lam = rightmost_eigenvalues(tm, Xt, k=k, m=80, ritz_tol=1e-6)
+    with use_mumps("eig_"):
+        lam = rightmost_eigenvalues(tm, Xt, k=k, m=80, ritz_tol=1e-6)
     t_own = time.perf_counter() - t0
     try:
         import slepc4py

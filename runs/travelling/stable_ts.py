@@ -65,6 +65,8 @@ def main():
     if not os.path.exists(run):
         sys.exit("the TS run failed: " + r.stdout[-1500:] + r.stderr[-1500:])
     with h5py.File(run, "r") as f:
+        if f["run/status"][()] == b"failed":
+            sys.exit(f"the TS run failed (exit {r.returncode}): {f['run/reason'][()].decode()}")
         t, sp = f["t"][()], f["observables/speed"][()]
         S = f["fields/S"][()][:, -1, :]
         names = json.loads(f["run/stats"].attrs["names"])
@@ -84,6 +86,15 @@ def main():
     drift = np.max(np.abs(sp - V0)) / V0
     dR = np.max(np.abs(R - R0[None, :]))
     print(f"max over the run: |(|V| - |V*|)/|V*|| = {drift:.3e}, max |R - R*| = {dR:.3e} um")
+    if eps:
+        # the departure's rate: least squares of log max|R - R*| over the records from 10 min on
+        # while the departure is below 10 % of R* (the linear regime), against the computed rate
+        d = np.max(np.abs(R - R0[None, :]), axis=1)
+        use = (t >= 10.0) & (d < 0.1 * R0.min()) & (d > 0)
+        if use.sum() >= 3:
+            rate = np.polyfit(t[use], np.log(d[use]), 1)[0]
+            print(f"rate of max|R - R*| over t = {t[use][0]:g}..{t[use][-1]:g} min: {rate:+.4e}/min "
+                  f"(computed rightmost regular {z.real:+.4e}/min; ratio {rate / z.real:.4f})")
 
 
 if __name__ == "__main__":
