@@ -231,9 +231,10 @@ class RestFamily:
 
     def __init__(self, make, Nr, Nphi, n=1, tol=None):
         self.make, self.Nr, self.Nphi, self.n = make, Nr, Nphi, n
-        # Newton's tolerance (scaled residual, max norm): 1e-9, and 1e-8 from N_r = 128 on,
-        # where Newton stalls at round-off above 1e-9 (measured |F| = 1.5e-9 on 128 x 8)
-        self.tol = tol if tol is not None else (1e-9 if Nr < 128 else 1e-8)
+        # Newton's tolerance (scaled residual, max norm): 1e-9, 1e-8 from N_r = 128 on and 1e-7
+        # from 512 on, where Newton stalls at round-off (measured |F| = 1.5e-9 on 128 x 8,
+        # 2.3e-8 on 512 x 16)
+        self.tol = tol if tol is not None else (1e-9 if Nr < 128 else 1e-8 if Nr < 512 else 1e-7)
         self.states = {}          # m_f0 -> (ArrayDAE, x)
         self.rates = {}
         self.asym = {}            # m_f0 -> (largest change by ``symmetrize``, its residual's max norm)

@@ -116,6 +116,11 @@ def schur_blocks(kinds):
 
 # --------------------------------------------------------------- expansion ----
 def _direct_opts(size, pkg, ordering="qmd"):
+    if size == 1 and ordering != "natural" and pkg == "mumps":
+        # 2-D grids on 1 rank: MUMPS (its own ordering, with pivoting), not PETSc's LU in the
+        # qmd order: 5.3x less time on cell2d 16 x 32 with -cell_solver direct, 55x less per
+        # factorization of a Keller-Segel 64 x 128 wave Jacobian (docs/solvers.md)
+        return {"ksp_type": "preonly", "pc_type": "lu", "pc_factor_mat_solver_type": pkg}
     if size == 1:
         # PETSc's LU does not pivot: zero diagonals (the constraint rows of the globals, the
         # multipliers) are swapped out first.  Ordering (``ordering``, by the grid: see

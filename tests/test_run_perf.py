@@ -159,3 +159,20 @@ def test_no_reset_on_two_ranks_is_refused(tmp_path):
     views = r.stdout.split("PC Object: (fieldsplit_flow_)")
     assert len(views) > 3                              # -ksp_view after every solve
     assert "type: asm" in views[-1][:200], views[-1][:200]     # the last one: after the growth
+
+
+def test_direct_on_a_2d_grid_is_mumps_and_agrees_with_petscs_lu():
+    """-cell_solver direct on 1 rank on the 2-D cell factors by MUMPS (solvers._direct_opts;
+    PETSc's LU in the qmd order took 22x the time on 16 x 32, docs/solvers.md), and its run
+    is PETSc's LU's: the same steps and Newton iterations, the state to 1e-9."""
+    a, sa = _run("cell2d.opts", CELL2D + ["-cell_solver", "direct"])
+    pc = a.ts.getSNES().getKSP().getPC()
+    assert pc.getType() == "lu" and pc.getFactorSolverType() == "mumps"
+    b, sb = _run("cell2d.opts", CELL2D + ["-cell_solver", "direct"],
+                 petsc={"pc_factor_mat_solver_type": "petsc", "pc_factor_mat_ordering_type": "qmd",
+                        "pc_factor_nonzeros_along_diagonal": "1e-10"})
+    assert b.ts.getSNES().getKSP().getPC().getFactorSolverType() == "petsc"
+    for k in ("steps", "newton_its"):
+        assert sa[k] == sb[k], (k, sa[k], sb[k])
+    xa, xb = a.X.getArray(), b.X.getArray()
+    assert np.max(np.abs(xa - xb)) <= 1e-9 * np.max(np.abs(xa))

@@ -87,10 +87,18 @@ def test_bad_solver_name_is_one_line_exit_2(tmp_path):
 
 def test_default_by_ranks_and_build():
     kinds = {"actin": "differential", "flow": "algebraic"}
-    o1 = solvers.expand("auto", kinds, 1, pkg="mumps")[0]
+    # 1 rank, 1-D grid: PETSc's LU in the natural (banded) order
+    o1 = solvers.expand("auto", kinds, 1, pkg="mumps", ordering="natural")[0]
     assert (o1["ksp_type"], o1["pc_type"]) == ("preonly", "lu") and "pc_factor_mat_solver_type" not in o1
+    assert o1["pc_factor_mat_ordering_type"] == "natural"
     # PETSc's LU does not pivot: zero diagonals (constraint rows) are swapped out first
     assert float(o1["pc_factor_nonzeros_along_diagonal"]) > 0
+    # 1 rank, 2-D grid: MUMPS where the build has it (no PETSc ordering passed to it), else
+    # PETSc's LU in the qmd order
+    o1 = solvers.expand("auto", kinds, 1, pkg="mumps", ordering="qmd")[0]
+    assert o1["pc_factor_mat_solver_type"] == "mumps" and "pc_factor_mat_ordering_type" not in o1
+    o1 = solvers.expand("auto", kinds, 1, pkg=None, ordering="qmd")[0]
+    assert o1["pc_factor_mat_ordering_type"] == "qmd" and "pc_factor_mat_solver_type" not in o1
     o2, _ = solvers.expand("direct", kinds, 2, pkg="mumps")
     assert (o2["pc_type"], o2["pc_factor_mat_solver_type"]) == ("lu", "mumps")
     assert solvers.expand("direct", kinds, 2, pkg=None)[0]["pc_type"] == "redundant"
