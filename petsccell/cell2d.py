@@ -46,9 +46,9 @@ class HeleShaw(Model):
                    Observable("centroid_y", "um", "first moment / area, y"))
     headline = "area"
 
-    def __init__(self, Nr, Nphi, gamma=1.0, R0=1.0, mode=3, amp=0.0, frame_relax=0.0, shape=None):
+    def __init__(self, Nr, Nphi, gamma=1.0, R0=1.0, mode=3, amp=0.0, frame_relax=0.0, shape=None, grade=1.0):
         super().__init__(None)
-        self.pg = PolarGrid(Nr, Nphi)
+        self.pg = PolarGrid(Nr, Nphi, grade)
         self.gamma, self.R0, self.mode, self.amp = float(gamma), float(R0), int(mode), float(amp)
         self.frame_relax = float(frame_relax)
         self.shape = shape            # optional radius function R(phi) of the initial edge
@@ -166,7 +166,7 @@ class Cell2D(Model):
     PANELS = ("theta", "c_sa")
     BLOCKS = (actin, integrins, EDGE_2D)
     PARAMS = (stress.PARAMS + stress.PARAMS_SIMPLIFIED
-              + ("varphi", "R_cell", "l_m", "Nr", "Nphi", "theta_floor", "frame_relax", "starshape_min",
+              + ("varphi", "R_cell", "l_m", "Nr", "Nphi", "grade_r", "theta_floor", "frame_relax", "starshape_min",
                  "noise_amp", "noise_dt", "noise_n", "noise_m", "seed", "perturb_sym", "upwind_eps"))
     READINGS = stress.READINGS_SIMPLIFIED + ("rate_sym", "myosin2d", "noise2d")
     STRESS_READING = "stress_scale2d"
@@ -181,7 +181,7 @@ class Cell2D(Model):
     def __init__(self, P):
         super().__init__(P)
         P = self.P
-        self.pg = PolarGrid(P.Nr, P.Nphi)
+        self.pg = PolarGrid(P.Nr, P.Nphi, P.grade_r)
         if rd_noise_modes(P) and (2 * P.noise_n > P.Nphi or 2 * P.noise_m > P.Nr):
             raise ValueError(f"-cell_noise_n {P.noise_n} / -cell_noise_m {P.noise_m}: the grid {P.Nr} x {P.Nphi} "
                              f"cannot represent the smooth noise modes (needs Nphi >= 2 noise_n, Nr >= 2 noise_m)")
@@ -508,7 +508,7 @@ class Cell2D(Model):
                 "diagnostics/actin_offset": float((ac_c - cen) @ e)}
 
     def coordinates(self):
-        return {"grid/rho": (self.pg.rho, "1", "cell-centred rho_i = (i + 1/2)/Nr of the polar map"),
+        return {"grid/rho": (self.pg.rho, "1", "cell-centred rho_i of the polar map: the midpoints of the radial faces ((i + 1/2)/Nr on a uniform grid, -cell_grade_r 1)"),
                 "grid/phi": (self.pg.phi, "rad", "cell-centred phi_j = (j + 1/2) 2 pi/Nphi")}
 
     def edge_diagnostics(self, f, g, t=0.0):

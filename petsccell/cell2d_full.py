@@ -65,7 +65,7 @@ class Cell2DFull(Cell2D):
         Observable("sticky_fraction", "1", "share of the edge points where the network is attached"),
         Observable("V_in_max", "um/min", "largest inward relative F-actin speed at the edge"))
     BLOCKS = (actin, integrins, myosin, EDGE_FULL)
-    PARAMS = (stress.PARAMS + ("varphi", "R_cell", "Nr", "Nphi", "theta_floor", "frame_relax", "starshape_min",
+    PARAMS = (stress.PARAMS + ("varphi", "R_cell", "Nr", "Nphi", "grade_r", "theta_floor", "frame_relax", "starshape_min",
                                "noise_amp", "noise_dt", "noise_n", "noise_m", "seed", "perturb_sym", "upwind_eps",
                                "l_m", "edge_drag", "pulse_rate", "pulse_start", "pulse_duration", "pulse_x0",
                                "pulse_poly"))
@@ -93,7 +93,7 @@ class Cell2DFull(Cell2D):
         """Weights of the conserved (content) unknowns S m: the total is sum 2 rho drho dphi
         (S m) (the cell area over S), so int (m_f + m_b) dA is the weighted sum."""
         st = self.stencil(U)
-        return (2.0 * self.pg.drho * self.pg.dphi) * st.rho0 * np.ones(st.rho0.shape)
+        return st.area_weight() * np.ones(st.rho0.shape)
 
     @staticmethod
     def homogeneous_equilibrium(P):
@@ -181,7 +181,7 @@ class Cell2DFull(Cell2D):
         pulse_x0 (frame-relative, from the current edge: piecewise constant in S)."""
         I, J = U.index
         R = np.sqrt(2.0 * ad.value(U.C("S")))
-        x = (I + 0.5) * self.pg.drho * R * np.cos((J + 0.5) * self.pg.dphi)
+        x = self.pg.rho[I] * R * np.cos((J + 0.5) * self.pg.dphi)
         return x < self.P.pulse_x0
 
     def flow(self, st, U):

@@ -90,6 +90,10 @@ def petsc_options(opts=None):
 # parameters that only say where and how output is shown, never what is computed
 _PRESENTATION = {"output", "plot", "progress", "overwrite", "sweep_out", "sweep_groups", "sweep_save",
                  "cont_out", "refine_out", "output_max_gb"}
+# parameters added after run files existed, left out of a configuration at the value that
+# computes what was computed before they existed (so a new option does not disown every
+# earlier run file, restart and sweep directory); any other value is part of it
+_NEUTRAL_VALUE = {"grade_r": 1.0}
 
 
 def run_config(P, command="run", opts=None, groups=None):
@@ -101,7 +105,10 @@ def run_config(P, command="run", opts=None, groups=None):
     values = {}
     for p in prm.PARAMS:
         if p.group in groups and p.name not in _PRESENTATION:
-            values[p.name] = getattr(P, p.name)
+            v = getattr(P, p.name)
+            if p.name in _NEUTRAL_VALUE and v == _NEUTRAL_VALUE[p.name]:
+                continue
+            values[p.name] = v
     if P.restart and "run" in groups:
         values["restart"] = restart_identity(P.restart, P.restart_time)
     return {"command": command, "petsccell": __version__, "params": values,

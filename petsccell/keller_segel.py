@@ -522,7 +522,7 @@ class KellerSegel(Model):
         m = st.derived(lambda di, dj: U.C("mS", (di, dj)) / U.C("S", (di, dj)), "m")
         phim = st.derived(lambda di, dj: self.Phi(m(di, dj)), "Phi")
         Vx, Vy = U.G("V_x"), U.G("V_y")
-        w0 = 2.0 * pg.drho * pg.dphi * st.rho0          # A_ij = w0 S_j, A_ij m_ij = w0 mS_ij
+        w0 = st.area_weight()                           # A_ij = w0 S_j, A_ij m_ij = w0 mS_ij
         A = st.area()
         rows = {}
         # stress: Z sum_faces grad sigma . n - A (sigma - P m) = 0, sigma = sigma_b on the edge
@@ -583,7 +583,7 @@ class KellerSegel(Model):
     def weights(self, U):
         """Weights of the conserved unknown mS (the myosin of cell ij is 2 rho_i drho dphi mS_ij)."""
         st = Stencil(self.pg, U)
-        return (2.0 * self.pg.drho * self.pg.dphi) * st.rho0 * np.ones(st.rho0.shape)
+        return st.area_weight() * np.ones(st.rho0.shape)
 
     CONSERVED = (Conserved("myosin", ("mS",), "mS", "1"),)
 
@@ -599,14 +599,14 @@ class KellerSegel(Model):
         S = f["S"][-1]
         A = pg.area(S)
         mx, my = pg.moment(S)
-        w0 = 2.0 * pg.rho[:, None] * pg.drho * pg.dphi
+        w0 = pg.area_weights()
         m = f["mS"] / f["S"]
         return {"speed": float(np.hypot(g["V_x"], g["V_y"])), "V_x": g["V_x"], "V_y": g["V_y"],
                 "area": A, "myosin_total": float(np.sum(w0 * f["mS"])), "centroid_x": mx / A,
                 "centroid_y": my / A, "m_max": float(m.max()), "m_min": float(m.min())}
 
     def coordinates(self):
-        return {"grid/rho": (self.pg.rho, "1", "cell-centred rho_i = (i + 1/2)/Nr of the polar map"),
+        return {"grid/rho": (self.pg.rho, "1", "cell-centred rho_i of the polar map: the midpoints of the radial faces ((i + 1/2)/Nr on a uniform grid, -cell_grade_r 1)"),
                 "grid/phi": (self.pg.phi, "rad", "cell-centred phi_j = (j + 1/2) 2 pi/Nphi")}
 
     def summary(self):

@@ -70,7 +70,7 @@ class TravellingWave:
         self.T = self._rotation_generator()
         self.edge_S = np.array([A.index(pg.Nr - 1, j, "S") for j in range(pg.Nphi)])
         self.mS_idx = np.array([A.index(i, j, "mS") for i in range(pg.Nr) for j in range(pg.Nphi)])
-        self.w_mS = np.repeat(2.0 * pg.rho * pg.drho * pg.dphi, pg.Nphi)
+        self.w_mS = np.repeat(pg.area_weights()[:, 0], pg.Nphi)
         self.sig_idx = np.array([A.index(i, j, "sigma") for i in range(pg.Nr) for j in range(pg.Nphi)])
         self.S_idx = np.array([A.index(i, j, "S") for i in range(pg.Nr) for j in range(pg.Nphi)])
         self.M, self.A0 = model.M, np.pi * model.R0**2

@@ -36,7 +36,7 @@ class Param:
     unit: str
     meaning: str
     kind: str = "real"   # real | int | str | bool
-    bounds: str = "nonneg"  # nonneg | pos | unit_open (0,1) | unit_closed [0,1] | any | int>=K | int:lo:hi
+    bounds: str = "nonneg"  # nonneg | pos | unit_open (0,1) | unit_closed [0,1] | any | int>=K | int:lo:hi | range:lo:hi
     group: str = "model"
     depends: str = ""    # name of the reading that selects the default (if default is a dict)
     choices: tuple = ()  # for kind == "str"
@@ -374,6 +374,9 @@ PARAMS += [
           group="numerics"),
     Param("Nphi", 64, "", "2-D grid: angular cells (Nr Nphi at most 1000000)", kind="int", bounds="int:8:100000",
           group="numerics"),
+    Param("grade_r", 1.0, "1", "2-D grid: radial grading, the centre cell's radial width over the edge cell's (1: "
+          "uniform; > 1: cells refined towards the edge by rho = tanh(beta xi)/tanh(beta), cosh^2 beta = grade_r)",
+          bounds="range:1:10000", group="numerics"),
     Param("theta_floor", 1e-3, "1", "floor of theta in the Darcy coefficient (1 - theta)/(varphi theta) (2-D)",
           bounds="pos", group="numerics"),
     Param("frame_relax", 1.0, "1/min", "drift correction of the frame's centroid condition (2-D)",
@@ -487,6 +490,10 @@ def _check_bounds(p: Param, v):
         raise ParamError(f"-cell_{p.name} = {v:g} must lie in (0, 1) ({p.meaning})")
     if b == "unit_closed" and not (0.0 <= v <= 1.0):
         raise ParamError(f"-cell_{p.name} = {v:g} must lie in [0, 1] ({p.meaning})")
+    if b.startswith("range:"):             # range:lo:hi (a real number in [lo, hi])
+        lo, hi = (float(x) for x in b[6:].split(":"))
+        if not (lo <= v <= hi):
+            raise ParamError(f"-cell_{p.name} = {v:g} must lie in [{lo:g}, {hi:g}] ({p.meaning})")
     if b.startswith("int>="):
         k = int(b[5:])
         if v < k:
@@ -506,7 +513,7 @@ def _check_bounds(p: Param, v):
 # Layers: what a model may read (physics, grid, numerics) and what only drivers read
 # --------------------------------------------------------------------------------------
 LAYERS = ("physics", "grid", "numerics", "driver")
-_GRID = {"N", "Nr", "Nphi"}
+_GRID = {"N", "Nr", "Nphi", "grade_r"}
 # the experiment's initial data and seeded noise are part of the model's physics
 _EXPERIMENT = {"ks_mode", "ks_amp", "perturb_amp", "perturb_sym", "perturb_time", "noise_amp", "noise_dt", "noise_n", "noise_m", "seed"}
 _LAYER_OF_GROUP = {"model": "physics", "protocol": "physics", "numerics": "numerics"}

@@ -134,19 +134,93 @@ def _edge_values(cb):
     return lambda dj: cb
 
 
-class PolarGrid:
-    """The (Nr, Nphi) cell-centred grid of the unit disc and natural-order geometry."""
+def radial_faces(Nr, grade=1.0):
+    """The radial faces rho_{i+1/2}, i = -1..Nr-1 (Nr + 1 values from 0 to 1): uniform for
+    grade = 1, else the image of the uniform xi-faces under rho(xi) = tanh(beta xi)/tanh(beta)
+    with cosh^2(beta) = grade, so that the cell width at the centre is ``grade`` times the
+    width at the edge (rho'(0)/rho'(1) = cosh^2 beta) and the grid is smooth (a fixed map:
+    refining Nr at fixed grade keeps the schemes' order)."""
+    xi = np.arange(Nr + 1) / Nr
+    grade = float(grade)
+    if grade == 1.0:
+        return xi
+    beta = np.arccosh(np.sqrt(grade))
+    rf = np.tanh(beta * xi) / np.tanh(beta)
+    rf[0], rf[-1] = 0.0, 1.0
+    return rf
 
-    def __init__(self, Nr, Nphi):
+
+def fd_weights(nodes, x0):
+    """Weights of the quadratic (Lagrange) interpolant through three nodes: (value at x0,
+    derivative at x0), each a tuple of three numbers (applied to the values at the nodes)."""
+    a, b, c = (float(v) for v in nodes)
+    x0 = float(x0)
+    val = ((x0 - b) * (x0 - c) / ((a - b) * (a - c)), (x0 - a) * (x0 - c) / ((b - a) * (b - c)),
+           (x0 - a) * (x0 - b) / ((c - a) * (c - b)))
+    der = ((2 * x0 - b - c) / ((a - b) * (a - c)), (2 * x0 - a - c) / ((b - a) * (b - c)),
+           (2 * x0 - a - b) / ((c - a) * (c - b)))
+    return val, der
+
+
+class PolarGrid:
+    """The (Nr, Nphi) cell-centred grid of the unit disc and natural-order geometry.
+
+    ``grade`` (>= 1) grades the radial cells towards the edge (``radial_faces``): the cell
+    centres rho_i are the midpoints of their faces, the cell areas (rho_{i+1/2}^2 -
+    rho_{i-1/2}^2) S_j dphi (sectors: exact), and every operator of ``Stencil`` uses the
+    nonuniform distances (three-point formulas; linear interpolation to the faces); grade = 1
+    is the uniform grid, evaluated by the uniform formulas (bitwise the same numbers)."""
+
+    PAD = 3      # ghost rows of the padded radial arrays (stencil offsets -2..+3)
+
+    def __init__(self, Nr, Nphi, grade=1.0):
         Nr, Nphi = int(Nr), int(Nphi)
         if Nr < 3 or Nphi < 6:
             raise ValueError(f"the polar grid needs Nr >= 3 and Nphi >= 6 (got {Nr} x {Nphi})")
+        grade = float(grade)
+        if not (grade >= 1.0 and np.isfinite(grade)):
+            raise ValueError(f"the radial grading needs grade >= 1 (got {grade:g})")
         self.Nr, self.Nphi = Nr, Nphi
-        self.drho = 1.0 / Nr
+        self.grade = grade
+        self.graded = grade != 1.0
+        self.drho = 1.0 / Nr                       # the nominal (uniform xi) spacing
         self.dphi = TWO_PI / Nphi
-        self.rho = (np.arange(Nr) + 0.5) * self.drho
         self.phi = (np.arange(Nphi) + 0.5) * self.dphi
         self.shape = (Nr, Nphi)
+        if not self.graded:
+            self.rho = (np.arange(Nr) + 0.5) * self.drho
+            self.rho_faces = np.arange(Nr + 1) * self.drho
+            self.weights = 2.0 * self.rho * self.drho
+            self.widths = np.full(Nr, self.drho)
+        else:
+            rf = radial_faces(Nr, grade)
+            self.rho_faces = rf
+            self.rho = 0.5 * (rf[1:] + rf[:-1])
+            self.weights = rf[1:] ** 2 - rf[:-1] ** 2          # A_ij = w_i S_j dphi
+            self.widths = rf[1:] - rf[:-1]
+            if np.any(self.widths <= 0.0):
+                raise ValueError(f"the radial grading {grade:g} on {Nr} cells gives cells of zero width")
+        # padded copies (rows -PAD .. Nr - 1 + PAD) for stencil offsets: the ghost centres are
+        # mirrored about 0 and 1 (they enter only where a mask discards them)
+        P = self.PAD
+        k = np.arange(-P, Nr + P)                               # rows
+        r = self.rho
+        self.rho_pad = np.where(k < 0, -r[np.clip(-k - 1, 0, Nr - 1)],
+                                np.where(k >= Nr, 2.0 - r[np.clip(2 * Nr - 1 - k, 0, Nr - 1)],
+                                         r[np.clip(k, 0, Nr - 1)]))
+        self.width_pad = np.where(k < 0, self.widths[np.clip(-k - 1, 0, Nr - 1)],
+                                  np.where(k >= Nr, self.widths[np.clip(2 * Nr - 1 - k, 0, Nr - 1)],
+                                           self.widths[np.clip(k, 0, Nr - 1)]))
+        f = self.rho_faces
+        q = k + 1                                               # the face rho_{i+1/2} of row i
+        self.face_pad = np.where(q < 0, -f[np.clip(-q, 0, Nr)],
+                                 np.where(q > Nr, 2.0 - f[np.clip(2 * Nr - q, 0, Nr)], f[np.clip(q, 0, Nr)]))
+        # scalar three-point weights at the pole and the edge (graded grids)
+        x = self.rho
+        self.w_extrap = fd_weights((x[-1], x[-2], x[-3]), 1.0)[0]          # c_b from the last 3 cells
+        self.w_edge_grad = fd_weights((1.0, x[-1], x[-2]), 1.0)[1]         # d/drho at rho = 1 from c_b, c_N-1, c_N-2
+        self.w_last_grad = fd_weights((1.0, x[-1], x[-2]), x[-1])[1]       # d/drho at the last centre
+        self.w_first_grad = fd_weights((x[0], x[1], x[2]), x[0])[1]        # d/drho at the first centre
 
     def grid(self):
         return Grid2D(shape=self.shape, periodic=(False, True), stencil_width=2)
@@ -158,8 +232,17 @@ class PolarGrid:
         return np.sqrt(2.0 * np.asarray(S, dtype=float))
 
     def cell_areas(self, S):
-        """A_ij = 2 rho_i drho dphi S_j (sectors), shape (Nr, Nphi)."""
+        """A_ij = 2 rho_i drho dphi S_j (sectors; graded: (rho_{i+1/2}^2 - rho_{i-1/2}^2)
+        dphi S_j), shape (Nr, Nphi)."""
+        if self.graded:
+            return self.weights[:, None] * self.dphi * np.asarray(S)[None, :]
         return 2.0 * self.rho[:, None] * self.drho * self.dphi * np.asarray(S)[None, :]
+
+    def area_weights(self):
+        """Cell areas per unit S, A_ij / S_j, shape (Nr, 1)."""
+        if self.graded:
+            return (self.weights * self.dphi)[:, None]
+        return (2.0 * self.rho * self.drho * self.dphi)[:, None]
 
     def area(self, S):
         """Area of the discrete domain: sum_j S_j dphi (= sum of the cell areas)."""
@@ -193,11 +276,11 @@ class PolarGrid:
 
     def corners(self, S):
         """Cell corners (x, y), each (Nr + 1, Nphi + 1), relative to the frame origin: ring 0
-        is the origin, corner (i, j) = (i/Nr) R_{j-1/2} e_r(phi_{j-1/2}) with the polygon's
+        is the origin, corner (i, j) = rho_{i-1/2} R_{j-1/2} e_r(phi_{j-1/2}) with the polygon's
         vertex radius; column Nphi repeats column 0 (a closed mesh for pcolormesh/XDMF)."""
         X = np.roll(self.vertices(S), 1, axis=0)          # vertex j - 1/2 for column j
         X = np.concatenate([X, X[:1]], axis=0)
-        r = (np.arange(self.Nr + 1) / self.Nr)[:, None]
+        r = self.rho_faces[:, None] if self.graded else (np.arange(self.Nr + 1) / self.Nr)[:, None]
         return r * X[None, :, 0], r * X[None, :, 1]
 
     def edge_points(self, S):
@@ -251,9 +334,37 @@ class Stencil:
         self.pole = I == 0
         self.edge = I == pg.Nr - 1
         self.interior_rows = ~self.edge
-        self.rho0 = (I + 0.5) * pg.drho
+        self.graded = pg.graded
+        self.rho0 = pg.rho_pad[I + pg.PAD] if self.graded else (I + 0.5) * pg.drho
         self.phi0 = (J + 0.5) * pg.dphi
         self._cache = {}
+
+    # radial geometry of the rows at offset a (graded grids; arrays over the owned points)
+    def rc(self, a):
+        """Centre rho of row i + a."""
+        if a == 0:
+            return self.rho0
+        return self._memo(("rc", a), lambda: self.pg.rho_pad[self.I + a + self.pg.PAD])
+
+    def rfc(self, a):
+        """The face rho_{i+a+1/2} between rows i + a and i + a + 1."""
+        return self._memo(("rf", a), lambda: self.pg.face_pad[self.I + a + self.pg.PAD])
+
+    def hrow(self, a):
+        """Radial width of row i + a."""
+        return self._memo(("h", a), lambda: self.pg.width_pad[self.I + a + self.pg.PAD])
+
+    def lam(self, a):
+        """Weight of row i + a + 1 in the linear interpolation to the face between rows
+        i + a and i + a + 1 (1/2 on a uniform grid)."""
+        return self._memo(("lam", a), lambda: (self.rfc(a) - self.rc(a)) / (self.rc(a + 1) - self.rc(a)))
+
+    def area_weight(self):
+        """Cell area per unit S: A_ij/S_j (2 rho_i drho dphi; graded: (rho_{i+1/2}^2 -
+        rho_{i-1/2}^2) dphi)."""
+        if self.graded:
+            return self._memo("aw", lambda: self.pg.weights[self.I] * self.pg.dphi)
+        return (2.0 * self.pg.drho * self.pg.dphi) * self.rho0
 
     # ------------------------------------------------------------- accessors ----
     def field(self, name, state=None):
@@ -344,11 +455,11 @@ class Stencil:
         return self._memo(("sh", b), lambda: (self.R(b + 1) - self.R(b)) / (self.pg.dphi * self.Rh(b)))
 
     def area(self):
-        """Cell area A_ij = 2 rho_i drho dphi S_j."""
-        return self._memo("area", lambda: (2.0 * self.pg.drho * self.pg.dphi) * self.rho0 * self.S(0))
+        """Cell area A_ij = 2 rho_i drho dphi S_j (graded: ``area_weight`` S_j)."""
+        return self._memo("area", lambda: self.area_weight() * self.S(0))
 
     def area_dot(self):
-        return (2.0 * self.pg.drho * self.pg.dphi) * self.rho0 * self.Sdot(0)
+        return self.area_weight() * self.Sdot(0)
 
     def dR(self, b=0):
         """R' and R'' at column b (centred)."""
@@ -414,16 +525,17 @@ class Stencil:
             kind, a, b = face
             pg = self.pg
             if kind == "r":
-                rho_f = self.rho0 + (a + 0.5) * pg.drho
+                rho_f = self.rfc(a) if self.graded else self.rho0 + (a + 0.5) * pg.drho
                 R, s = self.R(b), self.s(b)
                 c, sn = self.trig(b)
                 Nx, Ny = self.N(b)
                 n = (rho_f * Nx, rho_f * Ny)
             else:
-                rho_f = self.rho0 + a * pg.drho
+                rho_f = self.rc(a) if self.graded else self.rho0 + a * pg.drho
                 R, s = self.Rh(b), self.sh(b)
                 c, sn = self.trig(b + 0.5)
-                n = (pg.drho * self.Rh(b) * (-sn), pg.drho * self.Rh(b) * c)
+                h = self.hrow(a) if self.graded else pg.drho
+                n = (h * self.Rh(b) * (-sn), h * self.Rh(b) * c)
             inv = 1.0 / R
             gr = ((c + s * sn) * inv, (sn - s * c) * inv)          # (e_r - s e_phi)/R
             rs = np.where(rho_f > 0.0, rho_f, 1.0)                 # rho = 0 only on the pole face
@@ -446,6 +558,9 @@ class Stencil:
     # ---------------------------------------------------------- face values ----
     def extrapolated(self, c):
         """Quadratic extrapolation of a cell quantity to the edge: cb(dj)."""
+        if self.graded:
+            w0, w1, w2 = self.pg.w_extrap
+            return lambda dj: w0 * c(0, dj) + w1 * c(-1, dj) + w2 * c(-2, dj)
         return lambda dj: (15.0 * c(0, dj) - 10.0 * c(-1, dj) + 3.0 * c(-2, dj)) / 8.0
 
     def neighbours(self, c, face):
@@ -460,7 +575,11 @@ class Stencil:
         the extrapolation)."""
         kind, a, b = face
         if kind == "r":
-            v = 0.5 * (c(a, b) + c(a + 1, b))
+            if self.graded:
+                lm = self.lam(a)
+                v = (1.0 - lm) * c(a, b) + lm * c(a + 1, b)
+            else:
+                v = 0.5 * (c(a, b) + c(a + 1, b))
             if a == 0:
                 cb = _edge_values(cb) or self.extrapolated(c)
                 v = where(self.edge, cb(b), v)
@@ -474,7 +593,20 @@ class Stencil:
         pg = self.pg
         dr, dp = pg.drho, pg.dphi
         cb = _edge_values(cb)
-        if kind == "r":
+        if kind == "r" and self.graded:
+            r0, r1, rf = self.rc(a), self.rc(a + 1), self.rfc(a)
+            cr = (c(a + 1, b) - c(a, b)) / (r1 - r0)
+            # c_phi/rho interpolated linearly from the two cells to the face, times rho_f
+            lm = self.lam(a)
+            w0 = (1.0 - lm) * np.where(r0 > 0.0, rf / np.where(r0 > 0.0, r0, 1.0), 0.0)
+            w1 = lm * rf / r1
+            cp = (w0 * (c(a, b + 1) - c(a, b - 1)) + w1 * (c(a + 1, b + 1) - c(a + 1, b - 1))) / (2.0 * dp)
+            if a == 0:   # the outer row's rho-face is the edge
+                cb = cb or self.extrapolated(c)
+                e0, e1, e2 = self.pg.w_edge_grad
+                cr = where(self.edge, e0 * cb(b) + e1 * c(0, b) + e2 * c(-1, b), cr)
+                cp = where(self.edge, (cb(b + 1) - cb(b - 1)) / (2.0 * dp), cp)
+        elif kind == "r":
             cr = (c(a + 1, b) - c(a, b)) / dr
             # c_phi/rho averaged over the two cells (exact for c_phi ~ rho g + rho^2 h: keeps
             # the gradient second order next to the pole), times rho_f
@@ -491,15 +623,34 @@ class Stencil:
             assert a == 0, "phi-faces of the own row only"
             cp = (c(0, b + 1) - c(0, b)) / dp
             cb = cb or self.extrapolated(c)
+            if self.graded:
+                wm, w0c, wp = self._centred_weights()
+                f0, f1, f2 = self.pg.w_first_grad
+                l0, l1, l2 = self.pg.w_last_grad
 
-            def drho(col):
-                centred = (c(1, col) - c(-1, col)) / (2.0 * dr)
-                first = (-3.0 * c(0, col) + 4.0 * c(1, col) - c(2, col)) / (2.0 * dr)
-                last = (4.0 * cb(col) - 3.0 * c(0, col) - c(-1, col)) / (3.0 * dr)
-                return where(self.pole, first, where(self.edge, last, centred))
+                def drho(col):
+                    centred = wm * c(-1, col) + w0c * c(0, col) + wp * c(1, col)
+                    first = f0 * c(0, col) + f1 * c(1, col) + f2 * c(2, col)
+                    last = l0 * cb(col) + l1 * c(0, col) + l2 * c(-1, col)
+                    return where(self.pole, first, where(self.edge, last, centred))
+            else:
+                def drho(col):
+                    centred = (c(1, col) - c(-1, col)) / (2.0 * dr)
+                    first = (-3.0 * c(0, col) + 4.0 * c(1, col) - c(2, col)) / (2.0 * dr)
+                    last = (4.0 * cb(col) - 3.0 * c(0, col) - c(-1, col)) / (3.0 * dr)
+                    return where(self.pole, first, where(self.edge, last, centred))
             cr = 0.5 * (drho(b) + drho(b + 1))
         _, gr, gp, _ = self.metric(face)
         return cr * gr[0] + cp * gp[0], cr * gr[1] + cp * gp[1]
+
+    def _centred_weights(self):
+        """Three-point weights of d/drho at the cell centre from rows i - 1, i, i + 1 (graded
+        grids; arrays over the owned points; the pole and edge rows use one-sided ones)."""
+        def f():
+            xm, x0, xp = self.rc(-1), self.rc(0), self.rc(1)
+            hm, hp = x0 - xm, xp - x0
+            return -hp / (hm * (hm + hp)), (hp - hm) / (hm * hp), hm / (hp * (hm + hp))
+        return self._memo("cw", f)
 
     def grad_normal(self, c, face, cb=None):
         """(grad c) . n over the face (n length-weighted)."""

@@ -178,10 +178,9 @@ def edge_integrin_layer(P, V, theta=None, L=10.0, N=400):
 # ======================================================================================
 def myosin_total(A, x):
     """int (m_f + m_b) dA of the packed state x of ArrayDAE A (contents S m, cell areas
-    2 rho drho dphi S)."""
+    ``PolarGrid.area_weights`` S)."""
     f, _ = A.unpack(x)
-    pg = A.model.pg
-    w = 2.0 * pg.drho * pg.dphi * pg.rho[:, None]
+    w = A.model.pg.area_weights()
     return float(np.sum(w * (f["Sm_f"] + f["Sm_b"])))
 
 
@@ -190,8 +189,7 @@ def with_myosin_total(A, x, total):
     the rest state at another m_f0: m_f0 enters the full model only through the total of the
     initial state, so the steady equations are the same)."""
     f, g = A.unpack(x)
-    pg = A.model.pg
-    w = 2.0 * pg.drho * pg.dphi * pg.rho[:, None]
+    w = A.model.pg.area_weights()
     S = f["S"][-1][None, :] * np.ones_like(f["Sm_f"])
     f = dict(f)
     f["Sm_f"] = f["Sm_f"] + S * ((total - myosin_total(A, x)) / float(np.sum(w * S)))
@@ -233,8 +231,14 @@ class RestFamily:
         self.make, self.Nr, self.Nphi, self.n = make, Nr, Nphi, n
         # Newton's tolerance (scaled residual, max norm): 1e-9, 1e-8 from N_r = 128 on and 1e-7
         # from 512 on, where Newton stalls at round-off (measured |F| = 1.5e-9 on 128 x 8,
-        # 2.3e-8 on 512 x 16)
-        self.tol = tol if tol is not None else (1e-9 if Nr < 128 else 1e-8 if Nr < 512 else 1e-7)
+        # 2.3e-8 on 512 x 16); on a graded grid N_r counts as 1/(the edge cell's width in rho)
+        # if that is more (64 x 16 at -cell_grade_r 16, edge cells as of N_r = 480: |F| = 1.45e-9;
+        # 256 x 16 at grade 64, as of N_r = 5870: 1.6e-7), and 1e-6 from 4096 on
+        if tol is None:
+            pg = make(Nr, 8, 1.0).pg
+            ne = max(Nr, 1.0 / float(np.min(pg.widths)))
+            tol = 1e-9 if ne < 128 else 1e-8 if ne < 512 else 1e-7 if ne < 4096 else 1e-6
+        self.tol = tol
         self.states = {}          # m_f0 -> (ArrayDAE, x)
         self.rates = {}
         self.asym = {}            # m_f0 -> (largest change by ``symmetrize``, its residual's max norm)
@@ -311,7 +315,7 @@ def rest_profile(A, x):
     m = A.model
     f, g = A.unpack(x)
     R = float(np.sqrt(2.0 * f["S"][-1, 0]))
-    dr = m.pg.drho * R
+    dr = (m.pg.rho[-1] - m.pg.rho[-2]) * R
     ph0 = m.pg.phi[0]
     vr = f["v_x"][:, 0] * np.cos(ph0) + f["v_y"][:, 0] * np.sin(ph0)
     mf, mb = m.concentrations(f)

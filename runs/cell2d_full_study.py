@@ -6,6 +6,8 @@
     .venv/bin/python runs/cell2d_full_study.py integrins
     .venv/bin/python runs/cell2d_full_study.py onset {cell2d,cell2d_full} [--grids ...] [--t_final T]
     .venv/bin/python runs/cell2d_full_study.py run NAME [-cell_... tokens]
+    .venv/bin/python runs/cell2d_full_study.py refine SET [--grids 16x16,32x16] [--extra=-cell_grade_r,64]
+        [--mode 2] [--bracket A,B]
 
 rest: the rotation-invariant steady state of the unpolarized circle (rest2d.rest_on_grid:
 pseudo-transient continuation from the experiment's initial state, noise off) and the

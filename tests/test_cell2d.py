@@ -40,8 +40,8 @@ def test_hele_shaw_jacobian_exact():
         assert rel_frob(J[:, A.nda:], D[:, A.nda:]) < 1e-7
 
 
-def hele_shaw_rate(Nr, Nphi, n, gamma=1.0, R0=1.0):
-    m = HeleShaw(Nr, Nphi, gamma=gamma, R0=R0)
+def hele_shaw_rate(Nr, Nphi, n, gamma=1.0, R0=1.0, grade=1.0):
+    m = HeleShaw(Nr, Nphi, gamma=gamma, R0=R0, grade=grade)
     A = ArrayDAE(m)
     f, g = m.initial_fields()
     x = A.consistent(0.0, A.pack(f, g))
@@ -50,22 +50,24 @@ def hele_shaw_rate(Nr, Nphi, n, gamma=1.0, R0=1.0):
     return lam
 
 
-def test_hele_shaw_mode_decay_second_order():
+@pytest.mark.parametrize("grade", [1.0, 4.0])
+def test_hele_shaw_mode_decay_second_order(grade):
     """Linear decay rate of edge mode n on the circle against the exact -gamma n (n^2 - 1)
     /R^3 (the mode block of the exact Jacobian: eigenvectors are Fourier modes by rotation
-    symmetry), with the observed order on 3 grids; n = 1 (a translation) is neutral."""
+    symmetry), with the observed order on 3 grids, uniform and radially graded; n = 1 (a
+    translation) is neutral."""
     gamma, R0 = 2.0, 1.5
     for n in (2, 3, 4):
         exact = -gamma * n * (n * n - 1) / R0**3
         errs = []
         for Nr, Nphi in ((8, 32), (16, 64), (32, 128)):
-            lam = hele_shaw_rate(Nr, Nphi, n, gamma, R0)
+            lam = hele_shaw_rate(Nr, Nphi, n, gamma, R0, grade)
             assert len(lam) == 1 and abs(lam[0].imag) < 1e-10 * abs(exact)
             errs.append(abs(lam[0].real - exact) / abs(exact))
         o = order(errs)
         assert min(o) > 1.9, (n, errs, o)
         assert errs[-1] < 1e-2
-    lam1 = hele_shaw_rate(16, 64, 1, gamma, R0)
+    lam1 = hele_shaw_rate(16, 64, 1, gamma, R0, grade)
     assert np.all(np.abs(lam1) < 1e-9 * gamma / R0**3)
 
 

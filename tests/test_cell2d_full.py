@@ -47,6 +47,8 @@ def test_initial_state_and_declarations():
 
 @pytest.mark.parametrize("values,readings,vamp", [
     ({"noise_amp": 1e-2}, {}, 0.05),
+    # a radially graded grid (centre cell 6x the edge cell's width)
+    ({"noise_amp": 1e-2, "grade_r": 6.0}, {}, 0.05),
     ({}, {"disruption": "none", "tip_theta": "cell", "tip_resistance": "cell", "edge_tension": "constant"}, 0.05),
     # the traction load: small velocities (as in test_cell2d), else exp(rho c_sa |F_c|) makes
     # the integrin rows so large that the differences are round-off
@@ -74,8 +76,12 @@ def test_full2d_jacobian_exact(values, readings, vamp):
     # central differences at three steps, entrywise the closest: a random state has faces
     # where an upwind direction or the sticky switch is within one step (that entry is off at
     # that step only), and the frame columns' round-off falls with the step; a wrong exact
-    # entry disagrees with all three
-    Ds = [A.fd_jacobian(0.3, x, xd, 2.0, h=h) for h in (1e-5, 3e-6, 1e-6)]
+    # entry disagrees with all three.  The graded grid's random state has a few entries whose
+    # smoothed switch (Bell, upwind) is steep on the scale of these steps (measured: its
+    # differences converge to the exact entry only from h = 1e-7 on), hence two smaller steps
+    # for that case
+    steps = (1e-5, 3e-6, 1e-6) + ((1e-7, 1e-8) if values.get("grade_r", 1.0) != 1.0 else ())
+    Ds = [A.fd_jacobian(0.3, x, xd, 2.0, h=h) for h in steps]
     D = Ds[0].copy()
     for Dh in Ds[1:]:
         D = np.where(np.abs(Dh - J) < np.abs(D - J), Dh, D)
@@ -91,13 +97,14 @@ def test_full2d_jacobian_exact(values, readings, vamp):
     assert np.mean(np.abs(Ds[1] - Ds[2]) > 1e-4 * np.abs(Ds[1]).max()) < 1e-3
 
 
-def test_full2d_balance_laws_exact():
+@pytest.mark.parametrize("grade", [1.0, 6.0])
+def test_full2d_balance_laws_exact(grade):
     """At any state and U' (copies of S consistent), the rows summed with the cell areas give:
     F-actin: d/dt int theta - int R + the edge flux (inflow theta_in at sticky columns, 0 at
     torn-off ones); myosin (unknowns the contents S m): sum_ij 2 rho_i drho dphi (S m)' + the
     edge outflow of m_b (m_f has zero flux, the reactions cancel): a linear invariant;
     integrins: d/dt total + the edge fluxes."""
-    m = full({"Nr": 7, "Nphi": 12})
+    m = full({"Nr": 7, "Nphi": 12, "grade_r": grade})
     A = ArrayDAE(m)
     rng = np.random.default_rng(4)
     x = full_state(m, A, rng)
@@ -112,7 +119,12 @@ def test_full2d_balance_laws_exact():
     st = Stencil(m.pg, U, Ud)
     Aw, Ad = st.area(), st.area_dot()
     Nx, Ny = (a[-1] for a in st.N(0))
-    vb = lambda c: (15 * c[-1] - 10 * c[-2] + 3 * c[-3]) / 8
+    if grade == 1.0:
+        vb = lambda c: (15 * c[-1] - 10 * c[-2] + 3 * c[-3]) / 8
+    else:           # the quadratic through the last three cell centres, at rho = 1
+        x0, x1, x2 = m.pg.rho[-1], m.pg.rho[-2], m.pg.rho[-3]
+        L = lambda a, b, c: (1 - b) * (1 - c) / ((a - b) * (a - c))
+        vb = lambda c: L(x0, x1, x2) * c[-1] + L(x1, x0, x2) * c[-2] + L(x2, x0, x1) * c[-3]
     Sd = fd["S"][-1]
     Vn = g["V_x"] * Nx + g["V_y"] * Ny
     w_v = vb(f["v_x"]) * Nx + vb(f["v_y"]) * Ny - Vn - Sd * m.pg.dphi
@@ -124,7 +136,10 @@ def test_full2d_balance_laws_exact():
     rhs = (np.sum(Aw * fd["theta"] + Ad * f["theta"]) - np.sum(Aw * R)
            + np.sum(up(w_v, f["theta"][-1], np.where(sticky, m.P.theta_in, 0.0))))
     assert abs(lhs - rhs) < 1e-11 * np.sum(np.abs(Aw * fd["theta"]))
-    c = 2.0 * m.pg.rho[:, None] * m.pg.drho * m.pg.dphi             # A = c S
+    rf = m.pg.rho_faces
+    c = (rf[1:, None] ** 2 - rf[:-1, None] ** 2) * m.pg.dphi           # A = c S (sectors)
+    if grade == 1.0:
+        assert np.allclose(c, 2.0 * m.pg.rho[:, None] * m.pg.drho * m.pg.dphi, rtol=1e-14)
     mb_edge = (f["Sm_b"] / f["S"])[-1]
     lhs = np.sum(Aw * (m.sc["m_f"] * rows["Sm_f"] + m.sc["m_b"] * rows["Sm_b"]))
     rhs = np.sum(c * (fd["Sm_f"] + fd["Sm_b"])) + np.sum(up(w_v, mb_edge, 0.0))
@@ -311,7 +326,8 @@ def _mpi_main(name):
         fd, gd = A.unpack(0.01 * np.random.default_rng(1).normal(size=A.n))
         X, Xd, got, rows, grows, names = layout_and_array_residuals(dae, f, g, fd, gd)
         Jd, perm = assembled_natural(dae, X, Xd)
-        P2 = params.build(dict(FULL, model="cell2d_full", Nr=4, Nphi=8, noise_amp=1e-2))
+        # the finite-difference check on a radially graded grid (centre cell 5x the edge cell)
+        P2 = params.build(dict(FULL, model="cell2d_full", Nr=4, Nphi=8, noise_amp=1e-2, grade_r=5.0))
         dae2 = make(P2, comm)
         A2 = ArrayDAE(dae2.model)
         f2, g2 = A2.unpack(full_state(dae2.model, A2, np.random.default_rng(2)))
@@ -438,6 +454,31 @@ def test_rest_state_is_steady_symmetric_and_conserving():
         y = Aw.pack(fw, dict(gw, V_x=s * 1e-19, V_y=0.0))
         rates.append((angular_rates(Aw, y, [1])[1][0].real, angular_rates(Aw, y, [1], eps=0)[1][0].real))
     assert abs(rates[0][0] - rates[1][0]) < 1e-9 and abs(rates[0][1] - rates[1][1]) > 1e-4, rates
+
+
+@pytest.mark.parametrize("grade", [1.0, 8.0])
+def test_rest_family_is_path_independent(grade):
+    """rest2d's myosin total is the model's observable on uniform and graded grids, and the
+    rest state at one m_f0 is the same whether computed from scratch or continued from
+    another m_f0 (with_myosin_total: m_f0 enters only through the total).  On a graded grid
+    with uniform-grid weights the continued state had another total: the rate at 3 uM came
+    out -0.00071 instead of -0.00180/min (16 x 16, grade 16)."""
+    from petsccell.rest2d import RestFamily, myosin_total, with_myosin_total
+    make = lambda Nr, Nphi, mf: full({"Nr": Nr, "Nphi": Nphi, "m_f0": mf, "grade_r": grade, "perturb_sym": 0.0})
+    m = make(6, 8, 2.0)
+    A = ArrayDAE(m)
+    x = A.pack(*m.initial_fields())
+    f, g = A.unpack(x)
+    assert myosin_total(A, x) == pytest.approx(m.observables(f, g)["myosin_total"], rel=1e-13)
+    y = with_myosin_total(A, x, 1.5 * myosin_total(A, x))
+    assert myosin_total(A, y) == pytest.approx(1.5 * myosin_total(A, x), rel=1e-13)
+    fresh = RestFamily(make, 6, 8)
+    cont = RestFamily(make, 6, 8)
+    cont.state(2.0)
+    _, xa = fresh.state(3.0)
+    Ac, xc = cont.state(3.0)
+    assert np.abs(xa - xc).max() < 1e-7 * np.abs(xa).max()
+    assert abs(fresh.rate(3.0) - cont.rate(3.0)) < 1e-8
 
 
 @pytest.mark.parametrize("vector", [None, ()])

@@ -132,11 +132,15 @@ def test_run_id_changes_with_everything_that_determines_the_result():
     assert h(P, Opts({"ts_type": "bdf", "cell_N": "64"})) == ref              # monitors do not count
     different = [params.with_values(P, Arp0=5.0), params.with_values(P, N=65),
                  params.build({"N": 64}, {"psi_form": "exp"}), params.build({"N": 64, "model": "full"}),
-                 params.with_values(P, t_final=300.0)]
+                 params.with_values(P, t_final=300.0), params.with_values(P, grade_r=4.0)]
     hashes = {h(Q) for Q in different}
     assert len(hashes) == len(different) and ref not in hashes
     assert h(P, Opts({"ts_type": "bdf", "ts_rtol": "1e-6"})) != ref            # a solver option counts
     assert files.run_config(P, opts=base)["petsc"] == {"ts_type": "bdf"}
+    # a parameter added later is left out at its neutral value (the computation of before):
+    # run files written before -cell_grade_r existed keep their identity
+    assert "grade_r" not in files.run_config(P, opts=base)["params"]
+    assert files.run_config(params.with_values(P, grade_r=4.0), opts=base)["params"]["grade_r"] == 4.0
 
 
 # ---------------------------------------------------------- options files ----

@@ -194,7 +194,7 @@ def test_layers_partition_the_parameters_and_models_see_no_driver_options():
     P = params.build({"N": 40, "t_final": 77.0, "Adh0": 2.0})
     layers = {name: P.layer(name) for name in params.LAYERS}
     # the layers as docs/architecture.md and layer_of's docstring define them, by name
-    assert set(layers["grid"]) == {"N", "Nr", "Nphi"}
+    assert set(layers["grid"]) == {"N", "Nr", "Nphi", "grade_r"}
     assert {"t_final", "output", "output_dt", "restart", "sweep", "cont_param", "refine"} <= set(layers["driver"])
     assert {"Adh0", "mu", "perturb_amp", "perturb_sym", "perturb_time", "seed", "noise_amp"} <= set(layers["physics"])
     assert {"solver", "starshape_min"} <= set(layers["numerics"])

@@ -13,6 +13,8 @@ from petsccell.polar import EAST, FACES, INNER, OUTER, WEST, PolarGrid, Stencil
 
 R0 = 6.0
 GRIDS = [(10, 40), (20, 80), (40, 160)]
+# the uniform grid and a grid graded towards the edge (centre cell 8x the edge cell's width)
+GRADES = pytest.mark.parametrize("grade", [1.0, 8.0])
 
 
 def star(ph):
@@ -54,11 +56,12 @@ def by_column(vals, U):
 
 
 # ---------------------------------------------------------------------- identities ----
-def test_area_and_closure_round_off():
+@GRADES
+def test_area_and_closure_round_off(grade):
     """Sum of the cell areas = sum_j S_j dphi (= the discrete domain's area) to round-off,
     close to the exact area 1/2 int R^2 dphi (midpoint rule: spectral); every cell's four
     normals and the edge polygon's normals sum to zero exactly."""
-    pg = PolarGrid(12, 40)
+    pg = PolarGrid(12, 40, grade)
     S = pg.S_of_R(star)
     A = pg.cell_areas(S)
     assert abs(A.sum() - pg.area(S)) <= 1e-14 * pg.area(S)
@@ -79,12 +82,13 @@ def test_area_and_closure_round_off():
     np.testing.assert_allclose(Ny[-1], N[:, 1], rtol=0, atol=1e-13 * scale)
 
 
-def test_geometric_conservation_law():
+@GRADES
+def test_geometric_conservation_law(grade):
     """A uniform field stays uniform under any edge motion S' and a uniform velocity (the
     frame): the transport sum equals -A'/A c exactly (sector areas, mesh fluxes rho_f^2 S'
     dphi, polygon normals)."""
     rng = np.random.default_rng(1)
-    pg = PolarGrid(10, 24)
+    pg = PolarGrid(10, 24, grade)
     S = pg.S_of_R(star)
     Sd = rng.uniform(-1, 1, pg.Nphi)
     U, _ = state(pg, {"S": np.broadcast_to(S, pg.shape).copy(), "c": np.full(pg.shape, 2.5)})
@@ -97,11 +101,12 @@ def test_geometric_conservation_law():
     assert np.abs(lhs).max() < 1e-13 * np.abs(st.area_dot() * 2.5).max()
 
 
-def test_discrete_divergence_theorem():
+@GRADES
+def test_discrete_divergence_theorem(grade):
     """sum over cells of the face sums of any fields = sum of the edge fluxes (interior
     faces cancel), for the divergence, diffusion and transport operators, to round-off."""
     rng = np.random.default_rng(2)
-    pg = PolarGrid(9, 20)
+    pg = PolarGrid(9, 20, grade)
     S = pg.S_of_R(star)
     f = {"S": np.broadcast_to(S, pg.shape).copy(), "vx": rng.normal(size=pg.shape),
          "vy": rng.normal(size=pg.shape), "c": rng.normal(size=pg.shape), "k": rng.uniform(1, 2, pg.shape)}
@@ -151,14 +156,15 @@ def test_curvature_and_tangents():
     assert_order(ferr, 2, "curvature force")
 
 
-def test_face_gradient_second_order():
+@GRADES
+def test_face_gradient_second_order(grade):
     """Cartesian gradients at interior rho-faces and phi-faces (cross terms included) and
     at the edge face with Dirichlet data: second order on the star."""
     c_ex = lambda x, y: np.cos(0.3 * x + 0.3) * np.exp(0.2 * y)
     g_ex = lambda x, y: (-0.3 * np.sin(0.3 * x + 0.3) * np.exp(0.2 * y), 0.2 * c_ex(x, y))
     errs = {"r": [], "p": [], "edge": []}
     for Nr, Nphi in GRIDS:
-        pg = PolarGrid(Nr, Nphi)
+        pg = PolarGrid(Nr, Nphi, grade)
         S = pg.S_of_R(star)
         x, y = pg.centres(S)
         U, _ = state(pg, {"S": np.broadcast_to(S, pg.shape).copy(), "c": c_ex(x, y)})
@@ -168,8 +174,9 @@ def test_face_gradient_second_order():
         cb = by_column(c_ex(xb, yb), U)
         rho, phi = pg.rho[:, None], pg.phi[None, :]
         # rho-face between rows i, i+1 at phi_j; phi-face at phi_{j+1/2} (R = mean of columns)
-        xr = (rho + 0.5 * pg.drho) * R[None, :] * np.cos(phi)
-        yr = (rho + 0.5 * pg.drho) * R[None, :] * np.sin(phi)
+        rf = pg.rho_faces[1:, None]
+        xr = rf * R[None, :] * np.cos(phi)
+        yr = rf * R[None, :] * np.sin(phi)
         Rh = 0.5 * (R + np.roll(R, -1))
         php = phi + 0.5 * pg.dphi
         xp, yp = rho * Rh[None, :] * np.cos(php), rho * Rh[None, :] * np.sin(php)
@@ -222,18 +229,19 @@ def l2(pg, S, e):
     return float(np.sqrt(np.sum(w * e * e) / w.sum()))
 
 
-def star_grids():
+def star_grids(grade=1.0):
     """For each grid of GRIDS: the polar grid on the star, its S, the cell centres (x, y) and
     the edge points (xb, yb)."""
     for Nr, Nphi in GRIDS:
-        pg = PolarGrid(Nr, Nphi)
+        pg = PolarGrid(Nr, Nphi, grade)
         S = pg.S_of_R(star)
         x, y = pg.centres(S)
         xb, yb = edge_xy(pg, S)
         yield pg, S, x, y, xb, yb
 
 
-def test_poisson_variable_coefficient_mms():
+@GRADES
+def test_poisson_variable_coefficient_mms(grade):
     """div(k grad c) = f with Dirichlet data on the star: second-order solution error (max
     and L2) although the truncation error at the pole row is O(1) (the map is singular
     there); no pole condition."""
@@ -245,7 +253,7 @@ def test_poisson_variable_coefficient_mms():
         cx, cy = -0.3 * np.sin(0.3 * x + 0.3) * np.exp(0.2 * y), 0.2 * c
         return k_ex(x, y) * (-0.05) * c + 0.04 * x * cx + 0.05 * cy
     emax, el2 = [], []
-    for pg, S, x, y, xb, yb in star_grids():
+    for pg, S, x, y, xb, yb in star_grids(grade):
         def res(st, U):
             cb, kb = by_column(c_ex(xb, yb), U), by_column(k_ex(xb, yb), U)
             return {"c": st.diffusion(st.field("c"), k=st.field("k"), cb=cb, kb=kb) - st.area() * src(x, y)}
@@ -257,8 +265,35 @@ def test_poisson_variable_coefficient_mms():
     assert_order(el2, 2, "L2")
 
 
+def test_graded_grid_resolves_an_edge_layer():
+    """What the radial grading is for: Laplace c = f on a disc with an edge layer c =
+    exp((r - R)/delta), delta = R/60 (as the integrin and myosin layers of the 2-D cell, 0.1 um
+    at R = 6 um).  At equal Nr the graded grid (grade 16) is at least 5x more accurate than
+    the uniform one, and second order on refinement at fixed grade."""
+    delta = R0 / 60.0
+    c_ex = lambda r: np.exp((r - R0) / delta)
+    src = lambda r: c_ex(r) * (1.0 / delta**2 + 1.0 / (delta * r))
+    errs = {}
+    for grade in (1.0, 16.0):
+        errs[grade] = []
+        for Nr in (16, 32, 64):
+            pg = PolarGrid(Nr, Nr, grade)
+            S = np.full(pg.Nphi, 0.5 * R0**2)
+            x, y = pg.centres(S)
+            r = np.hypot(x, y)
+
+            def res(st, U):
+                return {"c": st.diffusion(st.field("c"), cb=1.0) - st.area() * src(r)}
+            f = solve_probe(pg, ["c"], {"S": np.broadcast_to(S, pg.shape).copy()}, res)
+            errs[grade].append(np.abs(f["c"] - c_ex(r)).max())
+    for k in range(3):
+        assert errs[16.0][k] < errs[1.0][k] / 5, (errs, k)
+    assert_order(errs[16.0], 2, "graded edge layer, max")
+
+
+@GRADES
 @pytest.mark.parametrize("sym", ["half", "full"])
-def test_stokes_mms(sym):
+def test_stokes_mms(sym, grade):
     """div(eta E(v)) + grad q - Phi v = f with variable eta, the total traction given on
     the edge (the Neumann-type condition of the cell), Cartesian v at the cell centres:
     second-order solution error on the star, for both symmetrized rates."""
@@ -282,7 +317,7 @@ def test_stokes_mms(sym):
         _, yxm, yym = stress(x, y - h)
         return (xxp - xxm + yxp - yxm) / (2 * h), (xyp - xym + yyp - yym) / (2 * h)
     emax, el2 = [], []
-    for pg, S, x, y, xb, yb in star_grids():
+    for pg, S, x, y, xb, yb in star_grids(grade):
         sxx, sxy, syy = stress(xb, yb)
         N = pg.edge_normals(S)
         fx, fy = divstress(x, y)
@@ -306,7 +341,8 @@ def test_stokes_mms(sym):
     assert_order(el2, 2, "L2")
 
 
-def test_transport_mms_first_order():
+@GRADES
+def test_transport_mms_first_order(grade):
     """Upwind transport div(c u) with the mesh-velocity flux of a moving edge (S' != 0)
     and the GCL term: the J-weighted form (A c)' + sum of fluxes = A (c' + div(c (u - x_t)) +
     c div x_t) is consistent, first order (upwind) in L1, on the star."""
@@ -318,7 +354,7 @@ def test_transport_mms_first_order():
         return (f(x + h, y)[0] - f(x - h, y)[0] + f(x, y + h)[1] - f(x, y - h)[1]) / (2 * h)
     errs = []
     for Nr, Nphi in GRIDS:
-        pg = PolarGrid(Nr, Nphi)
+        pg = PolarGrid(Nr, Nphi, grade)
         S = pg.S_of_R(star)
         Sd = 0.3 * S * np.cos(2 * pg.phi)          # S' of a moving edge
         x, y = pg.centres(S)
@@ -346,10 +382,11 @@ def test_transport_mms_first_order():
     assert_order(errs, 1, "L1")
 
 
-def test_stencil_reaches_only_width_two():
+@GRADES
+def test_stencil_reaches_only_width_two(grade):
     """Every operator's Jacobian stays in the box stencil of width 2 with S read only at
     offsets (0, dj) (the copies): checked by differentiating on Duals."""
-    pg = PolarGrid(6, 12)
+    pg = PolarGrid(6, 12, grade)
     rng = np.random.default_rng(3)
     S = pg.S_of_R(star)
     f = {"S": np.broadcast_to(S, pg.shape).copy(), "c": rng.normal(size=pg.shape),
@@ -374,8 +411,12 @@ if __name__ == "__main__":
     import petsc4py
     petsc4py.init([sys.argv[0]])
     print("grids (Nr x Nphi):", " ".join(f"{a}x{b}" for a, b in GRIDS), "; star R = 6 (1 + 0.2 cos 3phi + 0.08 sin 2phi)")
-    for fn in (test_curvature_and_tangents, test_face_gradient_second_order, test_poisson_variable_coefficient_mms,
-               lambda: test_stokes_mms("half"), lambda: test_stokes_mms("full"), test_transport_mms_first_order):
+    fns = [test_curvature_and_tangents]
+    for g in (1.0, 8.0):
+        fns += [lambda g=g: test_face_gradient_second_order(g), lambda g=g: test_poisson_variable_coefficient_mms(g),
+                lambda g=g: test_stokes_mms("half", g), lambda g=g: test_stokes_mms("full", g),
+                lambda g=g: test_transport_mms_first_order(g)]
+    for fn in fns:
         fn()
     for name, what, e, o in REPORT:
         print(f"{name:42s} {what:16s} errors " + " ".join(f"{x:.3e}" for x in e) + "  orders " +

@@ -141,24 +141,25 @@ def maker_mf(toks):
     return make
 
 
-def refine(sets, gr, extra, bracket, tol=1e-6):
-    """The n = 1 onset m_f0_c of the rest state (rest2d.rate_crossing on the dense n = 1 block)
-    on each grid, with the rest state's edge layers there (rest2d.rest_profile); rows into
-    runs/cell2d_full/onset_refine.csv and the tables (increments, observed orders) into
-    onset_refine.md.  The start of each grid's secant: the previous grid's onset and +0.05 uM
-    (the first: ``bracket``)."""
+def refine(sets, gr, extra, bracket, tol=1e-6, mode=1):
+    """The n = ``mode`` onset m_f0_c of the rest state (rest2d.rate_crossing on the dense mode
+    block; n = 1 by default) on each grid, with the rest state's edge layers there
+    (rest2d.rest_profile); rows into runs/cell2d_full/onset_refine.csv and the tables
+    (increments, observed orders) into onset_refine.md (a mode other than 1 is named in the
+    set label, "(n = 2)").  The start of each grid's secant: the previous grid's onset and
+    +0.05 uM (the first: ``bracket``)."""
     from ..rest2d import RestFamily, rate_crossing, rest_profile
     for s in sets:
         make = maker_mf(tokens_of([s], extra))
         a, b = bracket
         for Nr, Nphi in gr:
             t0 = time.time()
-            fam = RestFamily(make, Nr, Nphi)
+            fam = RestFamily(make, Nr, Nphi, n=mode)
             c, slope, k = rate_crossing(fam, a, b, tol=tol)
             a, b = c, c + 0.05
             q = rest_profile(*fam.state(c))
             asym = max(fam.asym.values())
-            row = {"set": " ".join([s] + list(extra)), "grid": f"{Nr}x{Nphi}", "Nr": Nr, "Nphi": Nphi,
+            row = {"set": " ".join([s] + list(extra) + ([f"(n = {mode})"] if mode != 1 else [])), "grid": f"{Nr}x{Nphi}", "Nr": Nr, "Nphi": Nphi,
                    "dr [um]": f"{q['dr']:.4f}", "m_f0_c [uM]": f"{c:.6f}", "d rate/dm_f0 [1/(min uM)]": f"{slope:.3e}",
                    "evaluations": k, "theta c/e": f"{q['theta_c']:.4f}/{q['theta_e']:.4f}",
                    "m_b c/e [uM]": f"{q['m_b_c']:.3f}/{q['m_b_e']:.3f}", "m_f e [uM]": f"{q['m_f_e']:.4f}",
@@ -388,6 +389,7 @@ def main(argv=None):
     ap.add_argument("--extra", default="", help="-cell_ tokens added to every set, comma-separated")
     ap.add_argument("--t_final", type=float, default=10.0)
     ap.add_argument("--bracket", default="2.2,2.4", help="refine: the first grid's two starting m_f0 [uM]")
+    ap.add_argument("--mode", type=int, default=1, help="refine: the angular mode n whose onset is refined (default 1)")
     a = ap.parse_args(argv)
     if a.what == "onset":
         onset(a.sets[0], grids(a.grids), a.t_final)
@@ -402,6 +404,7 @@ def main(argv=None):
     elif a.what == "bulk":
         bulk(a.sets, extra)
     elif a.what == "refine":
-        refine(a.sets or ["experiment"], grids(a.grids), extra, tuple(float(v) for v in a.bracket.split(",")))
+        refine(a.sets or ["experiment"], grids(a.grids), extra, tuple(float(v) for v in a.bracket.split(",")),
+               mode=a.mode)
     else:
         integrins_table()

@@ -22,9 +22,9 @@ for g in sys.argv[2].split(","):
     _mf, mb = m.concentrations(f)
     th = f["theta"][:, 0]
     dm, _ = laws.myosin_unbinding_quadratic(P.a_max * th, P)
-    rc = (np.arange(Nr) + 0.5) / Nr * R
+    rc = m.pg.rho * R
     k = -vr / rc
     j = [0, 1, 2, Nr // 8, Nr // 4, Nr // 2]
     print(f"{g}: R = {R:.4f}; r: {np.round(rc[j], 4)}; m_b: {np.round(mb[j, 0], 3)}; theta: {np.round(th[j], 4)}; "
           f"k=-v_r/r: {np.round(k[j], 4)}; delta_m: {np.round(np.ravel(dm)[j], 4)}; "
-          f"int m_b dA: {np.sum(mb[:, 0] * 2 * np.pi * rc * R / Nr):.3f}", flush=True)
+          f"int m_b dA: {np.sum(mb[:, 0] * m.pg.area_weights()[:, 0] * f['S'][-1, 0] * m.pg.Nphi):.3f}", flush=True)
