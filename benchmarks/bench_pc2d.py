@@ -46,6 +46,7 @@ SPLITS = ("actin", "integrin", "flow", "myosin", "edge")
 # configured sub-solvers stay).
 LU = {"ksp_type": "preonly", "pc_type": "lu", "pc_factor_mat_ordering_type": "qmd",
       "pc_factor_nonzeros_along_diagonal": "1e-10"}
+LU_MUMPS = {"ksp_type": "preonly", "pc_type": "lu", "pc_factor_mat_solver_type": "mumps"}
 GAMG = {"ksp_type": "preonly", "pc_type": "gamg"}
 ILU = {"ksp_type": "preonly", "pc_type": "ilu"}
 # GAMG for the anisotropic polar cells (rho dphi << drho near the centre): with the default
@@ -83,6 +84,12 @@ CONFIGS = {
                   _on("myosin", GAMG_T), [], {"u_pc": "gamg", "nns": True, "u_opts": GAMG_T_SUB,
                                               "p_opts": {"pc_type": "gamg", "pc_gamg_threshold": "0.1",
                                                          "mg_levels_pc_type": "sor"}}),
+    "sym-MUMPS": ("fieldsplit_symmetric with exact (MUMPS LU) solves of the flow and myosin blocks, ILU on actin, "
+                  "integrin, edge (no reset): does the outer block Gauss-Seidel grow with the grid?",
+                  {**_on("flow", LU_MUMPS), **_on("myosin", LU_MUMPS)}, [], None),
+    "sym-allMUMPS": ("fieldsplit_symmetric with MUMPS LU on every block (exact block solves; no reset)",
+                     {**_on("actin", LU_MUMPS), **_on("integrin", LU_MUMPS), **_on("flow", LU_MUMPS),
+                      **_on("myosin", LU_MUMPS), **_on("edge", LU_MUMPS)}, [], None),
     "schur": ("-cell_solver fieldsplit_schur: transport (ILU) | constraint (flow + myosin; Schur selfp, LU)",
               {}, ["-cell_solver", "fieldsplit_schur"], None),
 }

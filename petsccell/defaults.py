@@ -10,7 +10,7 @@ none).  docs/solvers.md says why each value is what it is.
 
 # the -cell_solver configurations of petsccell/solvers.py (docs/solvers.md), 'auto' first
 SOLVER_NAMES = ("auto", "direct", "redundant", "bjacobi", "fieldsplit_additive", "fieldsplit_multiplicative",
-                "fieldsplit_symmetric", "fieldsplit_schur", "fieldsplit_schur_amg")
+                "fieldsplit_symmetric", "fieldsplit_symmetric_direct", "fieldsplit_schur", "fieldsplit_schur_amg")
 
 # relative tolerance of the iterative configurations, by the role of the KSP: the Newton
 # iterations stop at rtol 1e-10 (TS, init) and the Arnoldi iteration needs accurate inverses

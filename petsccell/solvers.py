@@ -14,6 +14,9 @@ PETSc build has and the ``-cell_solver`` configuration; the caller then runs
   bjacobi                   GMRES + block Jacobi, one block per rank, LU of each block
   fieldsplit_additive       FGMRES + one split per field group (block Jacobi over fields)
   fieldsplit_multiplicative FGMRES + one split per field group (block Gauss-Seidel)
+  fieldsplit_symmetric      the same, symmetric block Gauss-Seidel (the 2-D models' choice)
+  fieldsplit_symmetric_direct  the same with a direct solve of every block (the transport
+                            groups too): iterations that do not grow with the grid
   fieldsplit_schur          FGMRES + Schur complement of the constraint block
                             (algebraic groups and globals: the flow block) with the transport
                             block (groups with a time derivative) by ASM/ILU
@@ -171,16 +174,17 @@ def expand(name, kinds, size, rtol=1e-8, pkg="?", ordering="qmd", approximate_al
                  "sub_pc_type": "lu", "sub_pc_factor_mat_ordering_type": ordering,
                  "sub_pc_factor_nonzeros_along_diagonal": "1e-10"}, [])
     opts = {"ksp_type": "fgmres", **it, "pc_type": "fieldsplit"}
-    if name in ("fieldsplit_additive", "fieldsplit_multiplicative", "fieldsplit_symmetric"):
-        opts["pc_fieldsplit_type"] = {"fieldsplit_symmetric": "symmetric_multiplicative"}.get(
-            name, name.split("_")[1])
+    if name in ("fieldsplit_additive", "fieldsplit_multiplicative", "fieldsplit_symmetric",
+                "fieldsplit_symmetric_direct"):
+        opts["pc_fieldsplit_type"] = ("symmetric_multiplicative" if name.startswith("fieldsplit_symmetric")
+                                      else name.split("_")[1])
         lone = [g for g, k in kinds.items() if k == "global"]
         if lone:       # a block of global unknowns only has a zero diagonal block
             raise ParamError(f"-cell_solver {name}: the split group '{lone[0]}' has global unknowns "
                              f"only (zero diagonal block); use -cell_solver fieldsplit_schur")
         splits = [(g, [g]) for g in kinds]
         for g, k in kinds.items():
-            direct = k == "algebraic" and not approximate_algebraic
+            direct = name == "fieldsplit_symmetric_direct" or (k == "algebraic" and not approximate_algebraic)
             sub = _direct_opts(size, pkg, ordering) if direct else _transport_opts(size)
             opts.update({f"fieldsplit_{g}_{key}": v for key, v in sub.items()})
         return opts, splits
@@ -269,7 +273,7 @@ def configure(ksp, dae=None, solver=None, role=None):
         # nothing for AMG to coarsen (GAMG's setup fails on 2 ranks); ILU/ASM is exact there
         name = "fieldsplit_schur"
     kinds = group_kinds(*declarations(dae)) if name.startswith("fieldsplit") else {}
-    sym_ts = name == "fieldsplit_symmetric" and role == "ts"
+    sym_ts = name.startswith("fieldsplit_symmetric") and role == "ts"
     rtol = KSP_RTOL_SYMMETRIC_TS if sym_ts else KSP_RTOL[role]
     opts, splits = expand(name, kinds, size, rtol=rtol, ordering=ordering_for(dae.layout.dim if dae else 1),
                           approximate_algebraic=sym_ts and SYMMETRIC_TS_APPROXIMATE_ALGEBRAIC)

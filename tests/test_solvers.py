@@ -76,6 +76,23 @@ def test_every_cell_solver_choice_expands_and_other_names_are_refused():
             solvers.expand(bad, kinds, 1)
 
 
+def test_symmetric_direct_solves_every_block_directly():
+    """fieldsplit_symmetric_direct: the symmetric block Gauss-Seidel of fieldsplit_symmetric
+    with a direct solve of every group, the transport ones too (MUMPS on a 2-D grid of one
+    rank and on several ranks, PETSc's LU in the given order otherwise), where
+    fieldsplit_symmetric has ILU/ASM on the transport groups."""
+    kinds = {"actin": "differential", "integrin": "differential", "flow": "algebraic", "edge": "differential"}
+    for size, pkg, ordering, want in ((1, "mumps", "qmd", "mumps"), (2, "mumps", "qmd", "mumps"),
+                                      (1, "mumps", "natural", None)):
+        d, _ = solvers.expand("fieldsplit_symmetric_direct", kinds, size, pkg=pkg, ordering=ordering)
+        s, _ = solvers.expand("fieldsplit_symmetric", kinds, size, pkg=pkg, ordering=ordering)
+        assert d["pc_fieldsplit_type"] == s["pc_fieldsplit_type"] == "symmetric_multiplicative"
+        for g in kinds:
+            assert d[f"fieldsplit_{g}_pc_type"] == "lu", (g, size)
+            assert d.get(f"fieldsplit_{g}_pc_factor_mat_solver_type") == want, (g, size, ordering)
+        assert s["fieldsplit_actin_pc_type"] in ("ilu", "asm")
+
+
 def test_bad_solver_name_is_one_line_exit_2(tmp_path):
     from helpers import run_cli
     r = run_cli(["-cell_solver", "lu", "-cell_N", "16", "-cell_t_final", "1",
