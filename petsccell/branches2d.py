@@ -29,7 +29,7 @@ from .files import png_metadata
 from .model import Model
 from .models import MODELS
 from .output import read_state
-from .travelling import (WaveDAE, WaveSolver, branch_type, locate_crossing, radial_guess, rotated,
+from .travelling import (WaveDAE, WaveSolver, branch_type, locate_crossing, mode_start, radial_guess, rotated,
                          spectrum, leading_of_mode, transfer, wave_start)
 
 
@@ -101,6 +101,9 @@ def _eig_text(p):
 
 
 def solve_2d(P, argv):
+    if P.tw_mode != 1:
+        raise prm.ParamError(f"-cell_tw_mode {P.tw_mode}: the branch switch at angular mode n applies to "
+                             "`petsccell continue` (solve takes 1)")
     t0 = time.perf_counter()
     out = P.output or os.path.join("runs", f"steady_{P.model}.h5")
     run_id, cfg = _claim([out], P, "solve", STEADY_GROUPS)
@@ -179,21 +182,34 @@ def continue_2d(P, argv):
     lam0 = prm.input_value(P, name)
     lo, hi = min(lam0, P.cont_to), max(lam0, P.cont_to)
     if m.observables(X).get(m.model.headline, 0.0) > 1e-6 * _vscale(m):
+        if P.tw_mode != 1:
+            raise prm.ParamError(f"-cell_tw_mode {P.tw_mode}: the start state moves (a travelling wave); the mode-"
+                                 f"{P.tw_mode} branch starts from a radial state")
         return _continue_wave(P, argv, m, X, name, lo, hi, stem, run_id, t0)
+    N = P.tw_mode
+    if N >= 2 and m.model.steady_phase().shape_mode is None:
+        raise prm.ParamError(f"-cell_tw_mode {N}: model '{P.model}' declares no shape modes")
+    if N >= 2 and 2 * N >= m.model.pg.Nphi:
+        raise prm.ParamError(f"-cell_tw_mode {N}: the grid resolves the angular modes n < Nphi/2 = "
+                             f"{m.model.pg.Nphi // 2} (-cell_Nphi {m.model.pg.Nphi})")
     rad = WaveDAE(m.model, m.comm)
     Xr = transfer(m, X, rad)
     rad.set_targets(Xr)
     S = _shifts(WaveSolver(rad, param=name, log=P.cont_log), P)
+    if N >= 2:
+        S.track_modes = (1, N)
     p0 = S.solve(Xr)
     S.classify(p0)
     _say(f"radial branch in {name} from {lam0:g} to {P.cont_to:g}: start {p0.headline} = {p0.value:+.3e}, "
-         f"n = 1 rate {p0.indicators['eig_n1']:+.4e}")
+         f"n = 1 rate {p0.indicators['eig_n1']:+.4e}"
+         + (f", n = {N} rate {p0.indicators[f'eig_n{N}']:+.4e}" if N >= 2 else ""))
 
     def mon(tag):
         def f(q):
             _say(f"  [{tag}] {name} = {q.lam:12.7g}  {q.headline} = {q.value:+.5e}  Newton {q.newton_its}  "
                  + (f"{'stable' if q.stable else 'unstable'} ({q.eigs[0].real:+.3e}, n={q.parities[0]})"
-                    if q.stable is not None and len(q.eigs) else "") + ("  FOLD" if q.fold else ""))
+                    if q.stable is not None and len(q.eigs) else "") + ("  FOLD" if q.fold else "")
+                 + (f"  n = {N} rate {q.indicators.get(f'eig_n{N}', np.nan):+.3e}" if N >= 2 else ""))
         return f
     done = []
 
@@ -206,6 +222,8 @@ def continue_2d(P, argv):
     except prm.ParamError as e:    # a step beyond a parameter bound ends the branch there
         radial, S.stopped = list(done), f"the next step leaves the range of -cell_{name} ({e})"
     info = {"stopped_radial": S.stopped or ""}
+    if N >= 2:
+        return _continue_mode(P, argv, m, S, radial, name, lo, hi, stem, run_id, t0, info)
     wave, folds = [], []
     cross = None
     for a, b in zip(radial[:-1], radial[1:]):
@@ -253,6 +271,76 @@ def continue_2d(P, argv):
     return radial, wave, info
 
 
+def _continue_mode(P, argv, m, S, radial, name, lo, hi, stem, run_id, t0, info):
+    """-cell_tw_mode N >= 2: the branch point where the rightmost rate of angular mode N of
+    the radial branch crosses zero, the stationary states of N-fold symmetry from there (the
+    first two at the amplitudes -cell_tw_amp and twice it, the parameter free; then by
+    pseudo-arclength), each classified; written as the branch 'mode<N>'."""
+    N = P.tw_mode
+    key = f"eig_n{N}"
+    tag = f"mode{N}"
+    info["tw_mode"] = N
+    branch, folds, SW = [], [], None
+    cross = None
+    for a, b in zip(radial[:-1], radial[1:]):
+        fa, fb = a.indicators.get(key, np.nan), b.indicators.get(key, np.nan)
+        if np.isfinite(fa) and np.isfinite(fb) and np.sign(fa) != np.sign(fb):
+            cross = (a, b)
+            break
+    if cross is None:
+        _say(f"no n = {N} crossing on the radial branch in [{lo:g}, {hi:g}]")
+    else:
+        lam_c, pc, vec, slope = locate_crossing(S, *cross, log=_say, n=N)
+        info.update(lam_c=lam_c, rate_slope=slope)
+        _say(f"branch point: {name} = {lam_c:.10g} (the n = {N} rate crosses zero, d rate/d {name} = {slope:+.4e})")
+        A1 = P.tw_amp or 0.01 * m.model.steady_phase().length
+        try:
+            SW, first = mode_start(S.m.model, pc.X, S.m, S._transient_model(), vec, lam_c, name, N, [A1, 2 * A1],
+                                   log=_say)
+            _shifts(SW, P)
+            bt = branch_type(lam_c, slope, first, key="amp")
+            info.update(bt)
+            _say(f"pitchfork: {bt['type']} ({name} - {name}_c = {bt['c2']:+.5e} a^2 {bt['c4']:+.3e} a^4, or "
+                 f"{bt['c1']:+.5e} |a| {bt['c2_abs']:+.3e} a^2; a = the cos({N} phi) coefficient of the edge)")
+            monm = _mon_mode(name, N)
+            for q in first:
+                SW.classify(q)
+                monm(q)
+            lam_end = hi if first[-1].lam >= first[0].lam else lo
+            more = SW.arclength(first[-1].X, lam_end, ds=P.cont_ds, ds_max=P.cont_ds_max,
+                                max_points=P.cont_points, stability=True, monitor=monm, on_stall="stop",
+                                lam_min=lo, lam_max=hi)
+            branch = first + more[1:]
+            folds = SW.folds
+            info["stopped_wave"] = SW.stopped or ""
+            for fo in folds:
+                _say(f"fold at {name} = {fo['lam']:.8g}, R_max - R_min = "
+                     f"{fo['indicators'].get('R_max', np.nan) - fo['indicators'].get('R_min', np.nan):.5e}")
+        except (ContinuationError, prm.ParamError) as e:
+            info["stopped_wave"] = str(e)
+            _say(f"mode-{N} branch stopped: {e}")
+        vec.destroy()
+    if PETSc.COMM_WORLD.getRank() == 0:
+        write_branches(stem, name, radial, branch, folds, info, argv, run_id, m.model, tag=tag,
+                       extra=("amp", key))
+    wall = time.perf_counter() - t0
+    _say(f"{len(radial)} radial + {len(branch)} mode-{N} points, {S.counters['newton']} + "
+         f"{SW.counters['newton'] if SW is not None else 0} Newton iterations, {wall:.1f} s; "
+         f"written {stem}.csv/.h5/.png")
+    return radial, branch, info
+
+
+def _mon_mode(name, N):
+    def f(q):
+        ind = q.indicators
+        _say(f"  [mode{N}] {name} = {q.lam:12.7g}  amp = {ind.get('amp', np.nan):+.5e}  R_max - R_min = "
+             f"{ind.get('R_max', np.nan) - ind.get('R_min', np.nan):.5e}  {q.headline} = {q.value:.1e}  "
+             f"Newton {q.newton_its}  "
+             + (f"{'stable' if q.stable else 'unstable'} ({q.eigs[0].real:+.3e}, n={q.parities[0]})"
+                if q.stable is not None and len(q.eigs) else "") + ("  FOLD" if q.fold else ""))
+    return f
+
+
 def _continue_wave(P, argv, m, X, name, lo, hi, stem, run_id, t0):
     """`continue` from a moving start state (a wave from a run or branch file): the wave
     branch from it, rotation on, towards -cell_cont_to."""
@@ -288,8 +376,10 @@ COLS = ("stable", "eig_re", "eig_im", "mode_n", "eig_n1", "omega", "R_min", "R_m
         "fold", "newton_its")
 
 
-def _row(q):
+def _row(q, extra=()):
     e = q.eigs[0] if len(q.eigs) else complex(np.nan, np.nan)
+    if extra:
+        return dict(_row(q), **{k: q.indicators.get(k, np.nan) for k in extra})
     return {"stable": np.nan if q.stable is None else float(q.stable), "eig_re": e.real, "eig_im": e.imag,
             "mode_n": float(q.parities[0]) if q.parities else np.nan, "eig_n1": q.indicators.get("eig_n1", np.nan),
             "omega": q.indicators.get("omega", 0.0), "R_min": q.indicators.get("R_min", np.nan),
@@ -298,14 +388,15 @@ def _row(q):
             "newton_its": float(q.newton_its)}
 
 
-def read_wave(path, i):
-    """Wave state i of a branch file of ``write_branches``: (parameter name, its value, fields,
+def read_wave(path, i, tag="wave"):
+    """Wave state i of a branch file of ``write_branches`` (``tag``: the branch, 'mode<N>'
+    for the stationary states of -cell_tw_mode N): (parameter name, its value, fields,
     globals)."""
     with h5py.File(path, "r") as f:
         name = f.attrs["param"]
         name = name.decode() if isinstance(name, bytes) else str(name)
-        lam = float(f[f"wave/{name}"][i])
-        st = f[f"wave/states/{i}"]
+        lam = float(f[f"{tag}/{name}"][i])
+        st = f[f"{tag}/states/{i}"]
         fn = {k: st["fields"][k][()] for k in st["fields"]}
         gn = dict(st.attrs)
     return name, lam, fn, gn
@@ -323,31 +414,34 @@ def wave_on_grid(path, i, tokens, comm=None):
     return P, w, tm, X
 
 
-def write_branches(stem, name, radial, wave, folds, info, argv, run_id, model):
+def write_branches(stem, name, radial, wave, folds, info, argv, run_id, model, tag="wave", extra=()):
+    """``tag``: the name of the second branch ('wave'; 'mode<N>' for -cell_tw_mode N, whose
+    ``extra`` indicator columns, the amplitude and the mode-N rate, follow the others)."""
     os.makedirs(os.path.dirname(os.path.abspath(stem)), exist_ok=True)
     head = (radial or wave)[0].headline
     obs = sorted({k for q in radial + wave for k in q.obs if k != head})
-    cols = ["branch", name, head] + list(COLS) + obs
+    cols_ = list(COLS) + list(extra)
+    cols = ["branch", name, head] + cols_ + obs
     with open(stem + ".csv", "w", newline="") as fh:
         w = csv.writer(fh)
         w.writerow(cols)
-        for tag, pts in (("radial", radial), ("wave", wave)):
+        for tag_, pts in (("radial", radial), (tag, wave)):
             for q in pts:
-                r = _row(q)
-                w.writerow([tag, f"{q.lam:.12g}", f"{q.value:.10g}"] + [f"{r[c]:.8g}" for c in COLS]
+                r = _row(q, extra)
+                w.writerow([tag_, f"{q.lam:.12g}", f"{q.value:.10g}"] + [f"{r[c]:.8g}" for c in cols_]
                            + [f"{q.obs.get(k, np.nan):.10g}" for k in obs])
     import h5py
     with h5py.File(stem + ".h5", "w") as f:
-        for tag, pts in (("radial", radial), ("wave", wave)):
-            g = f.create_group(tag)
+        for tag_, pts in (("radial", radial), (tag, wave)):
+            g = f.create_group(tag_)
             g.create_dataset(name, data=np.array([q.lam for q in pts]))
             g.create_dataset(head, data=np.array([q.value for q in pts]))
-            for c in COLS:
-                g.create_dataset(c, data=np.array([_row(q)[c] for q in pts]))
+            for c in cols_:
+                g.create_dataset(c, data=np.array([_row(q, extra)[c] for q in pts]))
             for k in obs:
                 g.create_dataset("observables/" + k, data=np.array([q.obs.get(k, np.nan) for q in pts]))
             for i, q in enumerate(pts):
-                st = getattr(q, "natural", None) if tag == "wave" else None
+                st = getattr(q, "natural", None) if tag_ == tag else None
                 if st is not None:
                     for k, a in st[0].items():
                         g.create_dataset(f"states/{i}/fields/{k}", data=a)
@@ -360,10 +454,12 @@ def write_branches(stem, name, radial, wave, folds, info, argv, run_id, model):
         f.attrs["command_line"] = " ".join(argv)
         f.attrs["run_id"] = run_id
         f.attrs["param"] = name
-    plot_branches(stem + ".png", name, radial, wave, folds, info, model, run_id)
+    plot_branches(stem + ".png", name, radial, wave, folds, info, model, run_id, tag)
 
 
-def plot_branches(png, name, radial, wave, folds, info, model, run_id=""):
+def plot_branches(png, name, radial, wave, folds, info, model, run_id="", tag="wave"):
+    """Speed against the parameter (the 'mode<N>' branch: the amplitude a of its cos(N phi)
+    edge coefficient, the radial branch at a = 0), and the fields at three points."""
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
@@ -376,18 +472,20 @@ def plot_branches(png, name, radial, wave, folds, info, model, run_id=""):
     gs = fig.add_gridspec(len(show) or 1, 1 + ncol, width_ratios=[1.6] + [1.0] * ncol)
     ax = fig.add_subplot(gs[:, 0])
     head = (radial or wave)[0].headline
+    mode = tag != "wave"
+    yv = (lambda q: q.indicators.get("amp", 0.0)) if mode else (lambda q: q.value)
     if radial:
-        draw_branch(ax, [q.lam for q in radial], [q.value for q in radial], [q.stable for q in radial], "0.3",
-                    "radial")
+        draw_branch(ax, [q.lam for q in radial], [0.0 if mode else q.value for q in radial],
+                    [q.stable for q in radial], "0.3", "radial")
     if wave:
-        draw_branch(ax, [q.lam for q in wave], [q.value for q in wave], [q.stable for q in wave], "C0",
-                    "travelling wave")
+        draw_branch(ax, [q.lam for q in wave], [yv(q) for q in wave], [q.stable for q in wave], "C0",
+                    f"stationary, {tag}" if mode else "travelling wave")
     if "lam_c" in info:
         ax.plot(info["lam_c"], 0.0, "ko", ms=5, label=f"branch point ({info.get('type', '?')})")
     for fo in folds:
-        ax.plot(fo["lam"], fo["obs"][head], "rx", ms=9)
+        ax.plot(fo["lam"], fo["indicators"].get("amp", np.nan) if mode else fo["obs"][head], "rx", ms=9)
     ax.set_xlabel(name)
-    ax.set_ylabel(head)
+    ax.set_ylabel(f"amplitude a of cos({tag[4:]} phi) of the edge" if mode else head)
     ax.legend(fontsize=7)
     ax.set_title("steady states in the centroid frame\n(solid: stable, dashed: unstable, x: fold)", fontsize=8)
     pg = model.pg
@@ -401,9 +499,11 @@ def plot_branches(png, name, radial, wave, folds, info, model, run_id=""):
             a.set_xticks([])
             a.set_yticks([])
             fig.colorbar(m, ax=a, fraction=0.046, pad=0.02)
-            a.set_title(f"{s}: {name} = {q.lam:.5g}\n{head} = {q.value:.3g}" if r == 0 else s, fontsize=7)
-            a.annotate("", xy=(0.95, 0.05), xytext=(0.75, 0.05), xycoords="axes fraction",
-                       arrowprops=dict(arrowstyle="->"))
+            sub = f"a = {q.indicators.get('amp', np.nan):.3g}" if mode else f"{head} = {q.value:.3g}"
+            a.set_title(f"{s}: {name} = {q.lam:.5g}\n{sub}" if r == 0 else s, fontsize=7)
+            if not mode:
+                a.annotate("", xy=(0.95, 0.05), xytext=(0.75, 0.05), xycoords="axes fraction",
+                           arrowprops=dict(arrowstyle="->"))
     fig.tight_layout()
     fig.savefig(png, dpi=110, metadata=png_metadata(run_id, os.path.splitext(png)[0] + ".h5"))
     plt.close(fig)

@@ -363,6 +363,9 @@ def _steady_commands(cmd, P, argv, rank):
                     check_continuation(P)
                 (solve_2d if cmd == "solve" else continue_2d)(P, argv)
             else:
+                if P.tw_mode != 1:
+                    raise params.ParamError(f"-cell_tw_mode {P.tw_mode}: the branch switch at angular mode n "
+                                            f"applies to the 2-D models (model '{P.model}' is 1-D)")
                 (solve_steady if cmd == "solve" else continue_branch)(P, argv)
     except ValueError as e:                      # ParamError, OutputError: bad input
         return _stopped(cmd, rank) or (_err(str(e)) if rank == 0 else _quiet(2))

@@ -48,6 +48,12 @@ class SteadyPhase:
     # the total at its start value with a multiplier q_<name> in the source rows (the area
     # of an incompressible cell: the edge rows sum to the divergence, one is redundant)
     multipliers: dict = field(default_factory=dict)
+    # the shape modes of the geometry: n -> a callable of a state -> {"cos": .., "sin": ..},
+    # per-point contributions whose sums are the (dimensionless, linear) Fourier coefficients
+    # of the edge in angular mode n; a stationary non-circular state of mode n >= 2 is
+    # parametrized by its cos coefficient and its rotation pinned by sin = 0 (-cell_tw_mode;
+    # petsccell.travelling).  None: the geometry has none
+    shape_mode: object = None
 
 
 class Model:

@@ -301,6 +301,14 @@ PARAMS = [
     Param("tw_speed", 0.0, "um/min", "2-D: speed of the first travelling wave of a branch switch, and of the "
           "-cell_tw_guess eig start (0: 2 % of the model's velocity scale; keller_segel: nondimensional)",
           group="continuation"),
+    Param("tw_mode", 1, "", "2-D continue: the angular mode n of the branch switch from the radial branch: "
+          "1 the travelling waves (the n = 1 crossing), n >= 2 the stationary states of n-fold symmetry "
+          "(the crossing of the rightmost n rate; an elongated cell for n = 2)", kind="int", bounds="int>=1",
+          group="continuation"),
+    Param("tw_amp", 0.0, "um", "2-D continue, -cell_tw_mode n >= 2: the amplitude a of the first stationary state "
+          "of the switch, the cos(n phi) coefficient of the edge's S = R^2/2 over the cell radius (R's to first "
+          "order; the second state at 2a; 0: 1 % of the cell radius; keller_segel: nondimensional)",
+          group="continuation"),
     # --- `petsccell convergence` ---------------------------------------------------
     Param("refine", "", "", "cell numbers of the space refinement series, e.g. 100,200,400,800", kind="str",
           group="convergence"),

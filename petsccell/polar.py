@@ -770,6 +770,24 @@ def moment_rows(pg, scale):
     return rows
 
 
+def edge_mode_rows(pg, n, scale):
+    """Per-point contributions whose sums are the Fourier coefficients of the edge unknown
+    S = R^2/2 in angular mode n, (2/Nphi) sum_j S_j (cos n phi_j, sin n phi_j), over
+    ``scale`` (``length^2``: dimensionless, R_n/length to first order in a perturbation R_n
+    cos n phi of a circle of radius length): the shape-mode rows of a steady solve
+    (``SteadyPhase.shape_mode``; linear in the state).  Returns a callable of a state ->
+    {"cos": .., "sin": ..}."""
+    n = int(n)
+    c = 2.0 / (pg.Nphi * scale)
+
+    def rows(U):
+        st = Stencil(pg, U)
+        S = U.C(st.Sname)
+        ph = n * st.phi0
+        return {"cos": where(st.edge, (c * np.cos(ph)) * S, 0.0), "sin": where(st.edge, (c * np.sin(ph)) * S, 0.0)}
+    return rows
+
+
 def area_rows(pg, scale):
     """Per-point contributions whose sum is the area of the discrete domain, sum_j S_j dphi,
     over ``scale`` (a callable of a state)."""
@@ -867,10 +885,12 @@ def edge_mask(pg):
 def steady_phase(pg, length, vectors=(), path=None, invariants=None, quiet=None, frame=("V_x", "V_y"), show=(),
                  relax=0.0, multipliers=None, param=""):
     """The ``model.SteadyPhase`` of a model on the polar map: the first moment as the
-    translation condition (scaled by length^3), the rigid rotation ``RateState``."""
+    translation condition (scaled by length^3), the rigid rotation ``RateState``, the
+    edge's Fourier coefficients as the shape modes (``edge_mode_rows``)."""
     path = dict(path or {})
     return SteadyPhase(frame=tuple(frame), translation=moment_rows(pg, float(length) ** 3),
                        rotation=lambda U, omega: RateState(U, pg, omega, vectors, frame, path),
                        vectors=tuple(vectors), path=path, invariants=dict(invariants or {}),
                        quiet=dict(quiet or {}), length=float(length), show=tuple(show),
-                       relax=float(relax), multipliers=dict(multipliers or {}), param=param)
+                       relax=float(relax), multipliers=dict(multipliers or {}), param=param,
+                       shape_mode=lambda n: edge_mode_rows(pg, n, float(length) ** 2))

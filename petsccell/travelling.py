@@ -106,13 +106,19 @@ class WaveDAE(QuietParams, DAE):
     """The steady problem in the model's moving frame on the DMDA core (module header).
 
     Unknowns: the model's, the conserved multipliers q_*, and with ``rotation=True`` the
-    rotation rate ``omega``.  ``set_targets(X)`` takes the invariants' and the path's values
-    from a start state X (collective)."""
+    rotation rate ``omega``, whose row fixes the direction: V_y = 0 (a travelling wave), or
+    with ``pin_mode=n`` (n >= 2, a stationary state of n-fold symmetry, V = 0, where V_y = 0
+    is degenerate) the sin(n phi) coefficient of the edge = 0 (``SteadyPhase.shape_mode``).
+    ``set_targets(X)`` takes the invariants' and the path's values from a start state X
+    (collective)."""
 
-    def __init__(self, model, comm=None, rotation=False):
+    def __init__(self, model, comm=None, rotation=False, pin_mode=None):
         model = quiet_model(model)
-        self.rotation = bool(rotation)
+        self.rotation = bool(rotation) or pin_mode is not None
+        self.pin_mode = None if pin_mode is None else int(pin_mode)
         ph = model.steady_phase()
+        if self.pin_mode is not None and (self.pin_mode < 2 or ph.shape_mode is None):
+            raise ValueError(f"pin_mode {pin_mode}: a stationary state needs n >= 2 and a geometry with shape modes")
         self.extra_globals = [Global("q_" + k, "1", f"steady-state multiplier of the {k}", split="conserved")
                               for k in ph.multipliers]
         if self.rotation:
@@ -171,7 +177,9 @@ class WaveDAE(QuietParams, DAE):
         for k, (fn, src, mask) in ph.multipliers.items():
             rows[src] = rows[src] - U.G("q_" + k) * mask(U)
             grows["q_" + k] = fn(U) - where(first, self.phase_targets[k], 0.0)
-        if self.rotation:
+        if self.pin_mode is not None:
+            grows["omega"] = ph.shape_mode(self.pin_mode)(U)["sin"]
+        elif self.rotation:
             grows["omega"] = where(first, U.G(Vy) / sc.get(Vy, 1.0), 0.0)
         return rows, grows
 
@@ -188,6 +196,19 @@ class WaveDAE(QuietParams, DAE):
             self.phase_targets[g] = gv[g]
         self.targets = self.conserved_totals(X)
         self._init_base = (dict(self.targets), self._initial_totals()) if self.conserved else None
+
+    def indicators(self, X):
+        """The model's indicators; with ``pin_mode`` n also the amplitude (``amp``, ``amp_sin``:
+        ``shape_amplitude``) and the shape (``shape_measures``), so that a fold of the branch
+        (``SteadySolver._refine_fold``) records them (collective)."""
+        out = DAE.indicators(self, X)
+        if self.pin_mode is not None:
+            out = dict(out)
+            out["amp"], out["amp_sin"] = shape_amplitude(self, X, self.pin_mode)
+            data = self.gather(X)
+            sm = shape_measures(self.model, *data) if data is not None else None
+            out.update(self.mpi.bcast(sm, root=0) if self.size > 1 else sm)
+        return out
 
     def transient(self):
         """The model's transient DAE (same parameters, quiet), for stability and runs."""
@@ -225,6 +246,15 @@ def transfer(src, X, dst, Y=None):
     Y = Y or dst.createGlobalVec()
     dst.copy_state_from(src, X, Y)
     return Y
+
+
+def shape_amplitude(dae, X, n):
+    """(cos, sin) Fourier coefficients of the edge in angular mode n of the state X, in units
+    of the model's length (``SteadyPhase.shape_mode`` times its length: R_n to first order in
+    a perturbation R_n cos n phi of a circle; linear in X; collective)."""
+    ph = dae.model.steady_phase()
+    r = ph.shape_mode(n)(dae.state(X))
+    return ph.length * _allsum(dae, r["cos"]), ph.length * _allsum(dae, r["sin"])
 
 
 def shape_measures(model, f, g):
@@ -284,6 +314,19 @@ def rotation_vector(dae, X):
         for k, gl in enumerate(dae.globals):
             a[L.n_own * dae.dof + k] = float(np.mean(ad.value(rate.G(gl.name)))) if gl.name in ph.frame else 0.0
     return T
+
+
+def rotation_tangent(dae, X, h=1e-5):
+    """d/d angle of the state X rotated rigidly by the angle (``polar.rotate_fields``:
+    trigonometric interpolation per ring), at 0, by central differences: the tangent of the
+    family of rotated states (a Vec of ``dae``'s layout; collective)."""
+    ph = dae.model.steady_phase()
+    f, g = natural(dae, X)
+    fp, gp = rotate_fields(dae.model.pg, f, g, h, ph.vectors, ph.frame)
+    fm, gm = rotate_fields(dae.model.pg, f, g, -h, ph.vectors, ph.frame)
+    R = dae.createGlobalVec()
+    dae.scatter({k: (fp[k] - fm[k]) / (2 * h) for k in f}, {k: (gp[k] - gm[k]) / (2 * h) for k in g}, R)
+    return R
 
 
 def _wnorm(dae, w, v):
@@ -471,6 +514,12 @@ def spectrum(tdae, X, k=8, sigma=None, m=80, neutral_tol=1e-6, shifts=None):
     T = rotation_vector(tdae, X)
     Tn = _wnorm(tdae, w, T)
     nx = math.sqrt(tdae.ntot)
+    # a stationary state that is not rotation invariant (mode n >= 2, -cell_tw_mode): V = 0
+    gX = tdae.globals_of(X)
+    vsc = tdae.field_scales().get(ph.frame[0], 1.0)
+    stationary = (Tn > 1e-6 * _wnorm(tdae, w, X) and all(k in gX for k in ph.frame)
+                  and math.hypot(*(gX[k] for k in ph.frame)) < 1e-9 * vsc)
+    R = None
     modes = []
     for z, (re, im) in zip(lam, vecs):
         # a conjugate pair spans the real plane (re, im): the one with Im > 0 keeps re, its
@@ -571,6 +620,17 @@ def spectrum(tdae, X, k=8, sigma=None, m=80, neutral_tol=1e-6, shifts=None):
                 labels.append(("rotation", rot))
                 sp = np.where(is_rot, 0.0, sp)
             labels += [("path", sp)] * int(np.sum(sp > 0.5 * nx))
+        if stationary and abs(z0) < 1e-4 and not any(lab == "rotation" for lab, _ in labels):
+            # the rotation of a stationary non-circular state (V = 0: no path part) with the
+            # small rate of the grid's error of the symmetry: a vector parallel to T X
+            # (the tangent of the rigid rotations by trigonometric interpolation: the centred
+            # differences of T X differ from it by the grid's error, w-cosine 0.66 on 8 x 16)
+            if R is None:
+                R = rotation_tangent(tdae, X)
+                Rn = _wnorm(tdae, w, R)
+            cs = np.array([abs(_wdot(tdae, w, modes[j][1], R)) / (_wnorm(tdae, w, modes[j][1]) * Rn) for j in cl])
+            if np.any(cs > 0.9):
+                labels.append(("rotation", cs))
         # each label to the vector of the cluster that carries it most (greedy, no reuse)
         lab_of = {}
         for lab, score in labels:
@@ -590,6 +650,8 @@ def spectrum(tdae, X, k=8, sigma=None, m=80, neutral_tol=1e-6, shifts=None):
                 out["modes"].append(angular_mode(tdae, v))
                 out["vectors"].append(v)
     T.destroy()
+    if R is not None:
+        R.destroy()
     sc.destroy()
     w.destroy()
     out["regular"] = np.array(out["regular"][:k])
@@ -622,6 +684,10 @@ class WaveSolver(SteadySolver):
             super().__init__(wave, param=param, log=log, tol=tol, max_it=max_it)
         self.k_eigs = 8
         self.eig_shifts = None        # the shifts of ``spectrum`` (-cell_eig_shifts; None: its default)
+        # the angular modes whose rightmost rate a radial point records (indicators eig_n<n>, by
+        # the mode-restricted iteration) and a point of the other branches its rightmost regular
+        # one of (``leading_of_mode``); -cell_tw_mode n >= 2 adds n
+        self.track_modes = (1,)
 
     def newton(self, X):
         """``SteadySolver.newton``; a radial state (no rotation unknown) is then replaced by its
@@ -658,7 +724,8 @@ class WaveSolver(SteadySolver):
         Xt = transfer(self.m, p.X, tm)
         spec = spectrum(tm, Xt, k=k or self.k_eigs, shifts=self.eig_shifts)
         if not self.m.rotation:                  # a radial state: n = 1 by the restricted iteration
-            _n1_into(spec, tm, Xt, self.eig_shifts)
+            for n in self.track_modes:
+                _mode_into(spec, tm, Xt, self.eig_shifts, n)
         for v in spec["vectors"]:
             v.destroy()
         spec.pop("vectors")
@@ -667,8 +734,9 @@ class WaveSolver(SteadySolver):
         p.parity = spec["modes"][0] if spec["modes"] else None
         p.stable = bool(np.all(p.eigs.real < 0)) if len(p.eigs) else None
         p.neutral = spec["neutral"]
-        z1, _ = leading_of_mode(spec, 1)
-        p.indicators["eig_n1"] = z1.real if z1 is not None else float("nan")
+        for n in self.track_modes:
+            z1, _ = leading_of_mode(spec, n)
+            p.indicators[f"eig_n{n}"] = z1.real if z1 is not None else float("nan")
         Xt.destroy()
         return p
 
@@ -677,23 +745,42 @@ class WaveSolver(SteadySolver):
         """Newton on (the wave, the parameter) with the speed V_x = V held (the row replaces
         the arclength condition; bordering with dF/dmu): from the guess Y (in place).
         Returns the point."""
-        tol = tol or self.tol
-        max_it = max_it or self.max_it
         Vx = self.m.phase().frame[0]
         iv = self.m.global_index(Vx)
         owner = self.m.layout.gowner
+        vs = self.m.field_scales().get(Vx, 1.0)
+        return self._solve_held(Y, lambda Y_: (self.m.globals_of(Y_)[Vx] - V) / vs,
+                                lambda a: self._entry(a, iv, owner) / vs,
+                                f"no travelling wave at speed {V:g}", tol, max_it, "speed")
+
+    def solve_at_amplitude(self, Y, amp, tol=None, max_it=None):
+        """Newton on (the state, the parameter) with the cos(n phi) coefficient of the edge
+        held at ``amp`` (n = the DAE's ``pin_mode``; ``shape_amplitude``, in the model's
+        length unit; bordering with dF/dmu as ``solve_at_speed``): a stationary state of mode
+        n near its branch point, where the parameter is not a coordinate of the branch (its
+        tangent there is the critical mode with dmu/ds = 0).  From the guess Y (in place);
+        returns the point."""
+        n = self.m.pin_mode
+        L = self.m.phase().length
+        return self._solve_held(Y, lambda Y_: (shape_amplitude(self.m, Y_, n)[0] - amp) / L,
+                                lambda a: shape_amplitude(self.m, a, n)[0] / L,      # (linear in the state)
+                                f"no stationary state of mode {n} at amplitude {amp:g}", tol, max_it, "amplitude")
+
+    def _solve_held(self, Y, held, d_held, what, tol=None, max_it=None, kind="speed"):
+        """Bordered Newton on F(Y; mu) = 0 and held(Y) = 0 (a scaled functional of the state,
+        linear: its change along a step a is d_held(a)), mu the parameter."""
+        tol = tol or self.tol
+        max_it = max_it or self.max_it
         Fm, a, b = self.F.duplicate(), Y.duplicate(), Y.duplicate()
         mu = self._mu(self.param_value())
-        vs = self.m.field_scales().get(Vx, 1.0)
         ok = False
         try:
             for it in range(max_it + 1):
                 self.set_param(self._lam(mu))
                 if not self.residual(Y, self.F):
-                    raise ContinuationError("the fixed-speed Newton left the admissible domain")
+                    raise ContinuationError(f"the fixed-{kind} Newton left the admissible domain")
                 # (every trial step below is kept admissible by halving)
-                gv = self.m.globals_of(Y)[Vx]
-                g = (gv - V) / vs
+                g = held(Y)
                 r = self.fnorm(self.F)
                 if r < tol and abs(g) < 1e-12:
                     ok = True
@@ -707,8 +794,8 @@ class WaveSolver(SteadySolver):
                 self.ksp.solve(self.F, a)
                 Fm.scale(-1.0)
                 self.ksp.solve(Fm, b)
-                av = self._entry(a, iv, owner) / vs
-                bv = self._entry(b, iv, owner) / vs
+                av = d_held(a)
+                bv = d_held(b)
                 dmu = -(g + av) / bv
                 if not np.isfinite(dmu):
                     break
@@ -727,7 +814,7 @@ class WaveSolver(SteadySolver):
             a.destroy()
             b.destroy()
         if not ok:
-            raise ContinuationError(f"no travelling wave at speed {V:g} (|F| = {r:.3e})")
+            raise ContinuationError(f"{what} (|F| = {r:.3e})")
         return self.point(Y, it)
 
     def _entry(self, v, i, owner):
@@ -770,9 +857,9 @@ def radial_guess(wave, tdae, Xr, vec, V):
 # ======================================================================================
 # the branch point of the radial branch and the switch to the travelling waves
 # ======================================================================================
-def n1_rate(S, X, lam):
-    """Radial steady state at lam from the guess X (in place) and its rightmost regular n = 1
-    eigenvalue; returns (point, spectrum with vectors)."""
+def n1_rate(S, X, lam, n=1):
+    """Radial steady state at lam from the guess X (in place) and its rightmost regular
+    eigenvalue of angular mode n (default 1); returns (point, spectrum with vectors)."""
     S.set_param(lam)
     its = S.newton(X)
     p = S.point(X, its)
@@ -780,19 +867,24 @@ def n1_rate(S, X, lam):
     tm.set_param(S.param, lam)
     Xt = transfer(S.m, X, tm)
     spec = spectrum(tm, Xt, k=S.k_eigs, shifts=S.eig_shifts)
-    _n1_into(spec, tm, Xt, S.eig_shifts)
+    _mode_into(spec, tm, Xt, S.eig_shifts, n)
     Xt.destroy()
     return p, spec
 
 
 def _n1_into(spec, tm, Xt, shifts=None):
-    """Replace the n = 1 entries of a radial state's spectrum by the rightmost n = 1 mode of
-    the Arnoldi iteration restricted to n = 1 (reliable where the full spectrum is a dense
-    cluster of slow modes: the integrins of cell2d).  The restricted iteration is at the
-    first shift only (it serves the crossing of zero); an n = 1 entry of the several-shift
+    """``_mode_into`` for n = 1."""
+    _mode_into(spec, tm, Xt, shifts, 1)
+
+
+def _mode_into(spec, tm, Xt, shifts=None, n=1):
+    """Replace the n entries of a radial state's spectrum by the rightmost mode of the
+    Arnoldi iteration restricted to angular mode n (reliable where the full spectrum is a
+    dense cluster of slow modes: the integrins of cell2d).  The restricted iteration is at
+    the first shift only (it serves the crossing of zero); an n entry of the several-shift
     spectrum right of its mode and nearer another shift than the first is kept (isolated,
     far from the cluster)."""
-    r = mode_rate(tm, Xt, 1, sigma=shifts[0] if shifts else None)
+    r = mode_rate(tm, Xt, n, sigma=shifts[0] if shifts else None)
     if not r:
         return
     z, v = r[0]
@@ -801,12 +893,12 @@ def _n1_into(spec, tm, Xt, shifts=None):
     s0 = shifts[0] if shifts else None
     far = lambda x: (shifts is not None and len(shifts) > 1 and x.real > z.real + 1e-6 * max(1.0, abs(x))
                      and min(abs(x - s) for s in shifts[1:]) < abs(x - s0))
-    keep = [i for i, nn in enumerate(spec["modes"]) if nn != 1 or far(spec["regular"][i])]
+    keep = [i for i, nn in enumerate(spec["modes"]) if nn != n or far(spec["regular"][i])]
     for i, vv in enumerate(spec["vectors"]):
         if i not in keep:
             vv.destroy()
     regs = [spec["regular"][i] for i in keep] + [z]
-    modes = [spec["modes"][i] for i in keep] + [1]
+    modes = [spec["modes"][i] for i in keep] + [n]
     vecs = [spec["vectors"][i] for i in keep] + [v]
     o = np.argsort([-x.real for x in regs], kind="stable")
     spec["regular"] = np.array([regs[i] for i in o])
@@ -814,28 +906,29 @@ def _n1_into(spec, tm, Xt, shifts=None):
     spec["vectors"] = [vecs[i] for i in o]
 
 
-def locate_crossing(S, a, b, tol=1e-4, max_it=20, log=None):
-    """The parameter where the n = 1 rate of the radial branch crosses zero between the
-    classified radial points a and b (secant, safeguarded by bisection; to ``tol`` of the
-    bracket's rates).  Returns (lam_c,
+def locate_crossing(S, a, b, tol=1e-4, max_it=20, log=None, n=1):
+    """The parameter where the rightmost rate of angular mode n (default 1) of the radial
+    branch crosses zero between the classified radial points a and b (indicator eig_n<n>;
+    secant, safeguarded by bisection; to ``tol`` of the bracket's rates).  Returns (lam_c,
     point, critical mode Vec of the transient layout, d rate/d lam)."""
-    la, fa = a.lam, a.indicators["eig_n1"]
-    lb, fb = b.lam, b.indicators["eig_n1"]
+    key = f"eig_n{n}"
+    la, fa = a.lam, a.indicators[key]
+    lb, fb = b.lam, b.indicators[key]
     X = b.X.copy()
     best = None
     for it in range(max_it):
         lc = lb - fb * (lb - la) / (fb - fa) if fb != fa else 0.5 * (la + lb)
         if not (min(la, lb) < lc < max(la, lb)):
             lc = 0.5 * (la + lb)
-        p, spec = n1_rate(S, X, lc)
-        z, i = leading_of_mode(spec, 1)
+        p, spec = n1_rate(S, X, lc, n)
+        z, i = leading_of_mode(spec, n)
         fc = z.real if z is not None else float("nan")
         if z is None:
             for v in spec["vectors"]:
                 v.destroy()
             break
         if log:
-            log(f"  branch point search: {S.param} = {lc:.10g}, n = 1 rate {fc:+.3e}")
+            log(f"  branch point search: {S.param} = {lc:.10g}, n = {n} rate {fc:+.3e}")
         if best is not None:
             for v in best[2]["vectors"]:
                 v.destroy()
@@ -856,7 +949,7 @@ def locate_crossing(S, a, b, tol=1e-4, max_it=20, log=None):
     vec = spec["vectors"][i].copy()
     for v in spec["vectors"]:
         v.destroy()
-    slope = (b.indicators["eig_n1"] - a.indicators["eig_n1"]) / (b.lam - a.lam)
+    slope = (b.indicators[key] - a.indicators[key]) / (b.lam - a.lam)
     return lc, p, vec, slope
 
 
@@ -886,14 +979,71 @@ def wave_start(model_at_c, Xr_src, src, tdae, vec, lam_c, param, speeds, log=Non
     return SW, pts
 
 
-def branch_type(lam_c, slope, pts):
+def mode_guess(st, tdae, Xr, vec, amp):
+    """The guess Xr + eps vec of a stationary state of mode n = ``st.pin_mode`` (a DAE with
+    the pin row) with the cos(n phi) coefficient of the edge equal to ``amp``: the critical
+    mode rotated rigidly so that its sin(n phi) coefficient vanishes (``polar.rotate_fields``;
+    the pin row holds it at 0).  Xr: a radial state of ``st``'s layout; vec: a mode of
+    ``tdae``'s layout."""
+    n = st.pin_mode
+    ph = st.phase()
+    c, s_ = shape_amplitude(tdae, vec, n)
+    if math.hypot(c, s_) < 1e-300:
+        raise ContinuationError(f"the critical mode does not move the edge in mode {n}")
+    f, g = natural(tdae, vec)
+    # the mode ~ cos(n (phi - phi0)), phi0 = atan2(s, c)/n: rotated by -phi0
+    f2, g2 = rotate_fields(tdae.model.pg, f, g, -math.atan2(s_, c) / n, ph.vectors, ph.frame)
+    Vr = tdae.createGlobalVec()
+    tdae.scatter(f2, g2, Vr)
+    c2, _ = shape_amplitude(tdae, Vr, n)
+    Vr.scale(amp / c2)
+    d = transfer(tdae, Vr, st)
+    Y = Xr.copy()
+    Y.axpy(1.0, d)
+    for o in (Vr, d):
+        o.destroy()
+    return Y
+
+
+def mode_start(model_at_c, Xr_src, src, tdae, vec, lam_c, param, n, amps, log=None, cls=None):
+    """The first stationary states of mode n >= 2 at the given small amplitudes (the cos(n
+    phi) coefficient of the edge, ``shape_amplitude``), from the radial state at the branch
+    point plus the critical mode; each solve holds the amplitude and finds the parameter,
+    the rotation pinned by the sin(n phi) coefficient = 0 (``WaveDAE(pin_mode=n)``; the speed
+    is 0 by the n-fold symmetry).  Returns (solver, points)."""
+    ww = WaveDAE(model_at_c, src.comm, rotation=True, pin_mode=n)
+    Xw = transfer(src, Xr_src, ww)
+    ww.set_targets(Xw)
+    SW = (cls or WaveSolver)(ww, param=param)
+    SW.track_modes = (1, n)
+    SW.set_param(lam_c)
+    pts = []
+    for k, a in enumerate(amps):
+        if k == 0:
+            Y = mode_guess(ww, tdae, Xw, vec, a)
+        else:                              # linear in a from the radial state and the last state
+            Y = Xw.copy()
+            Y.scale(1.0 - a / amps[k - 1])
+            Y.axpy(a / amps[k - 1], pts[-1].X)
+        q = SW.solve_at_amplitude(Y, a)
+        Y.destroy()
+        pts.append(q)
+        if log:
+            log(f"  mode-{n} state at amplitude {a:.4g}: {param} = {q.lam:.10g} ({q.newton_its} Newton iterations)")
+    Xw.destroy()
+    return SW, pts
+
+
+def branch_type(lam_c, slope, pts, key=None):
     """Sub- or supercritical from the first waves: supercritical when they lie where the
     radial state is unstable (sign(lam - lam_c) = sign(d rate/d lam)).  Two fits of the two
     smallest speeds: lam - lam_c = c2 V^2 + c4 V^4 (a smooth pitchfork: the mirror symmetry
     V -> -V makes lam even in V) and = c1 |V| + c2' V^2 (a model whose rows depend on |v|
     at the radial state, v = 0: Bell factors exp(rho |F|), exact upwinding, is not smooth
-    there, and c1 != 0 shows it)."""
-    V = np.array([abs(q.value) for q in pts[:2]])
+    there, and c1 != 0 shows it).  ``key``: an indicator of the points in place of the speed
+    (the amplitude ``amp`` of the stationary states of mode n >= 2: a -> -a is a rotation by
+    pi/n, so lam is even in a there too)."""
+    V = np.array([abs(q.indicators[key] if key else q.value) for q in pts[:2]])
     L = np.array([q.lam for q in pts[:2]]) - lam_c
     if len(V) >= 2:
         c2, c4 = np.linalg.solve(np.column_stack([V**2, V**4]), L)
