@@ -596,10 +596,11 @@ def spectrum(tdae, X, k=8, sigma=None, m=80, neutral_tol=1e-6, shifts=None):
         if ph.path and abs(z0) < 1e-4:      # the lab-frame position X_c (X_c' = V): neutral (its
             # Ritz value is the least accurate of a dense cluster of slow modes: 1e-4 here)
             sc_ = tdae.field_scales()
-            sp = []
+            sp, pm = [], []
             for j in cl:
                 gv = tdae.globals_of(modes[j][1])
-                sp.append(math.sqrt(sum((gv[g] / sc_.get(g, 1.0)) ** 2 for g in ph.path)))
+                pm.append([gv[g] / sc_.get(g, 1.0) for g in ph.path])
+                sp.append(math.sqrt(sum(x * x for x in pm[-1])))
             sp = np.array(sp)
             # the rotation at a travelling wave: T X is a generalized eigenvector of the path
             # (X_c' = V turns with V), so a rate eps != 0 of the rotation (the polar grid is not
@@ -619,7 +620,15 @@ def spectrum(tdae, X, k=8, sigma=None, m=80, neutral_tol=1e-6, shifts=None):
             if is_rot.any() and not any(lab == "rotation" for lab, _ in labels):
                 labels.append(("rotation", rot))
                 sp = np.where(is_rot, 0.0, sp)
-            labels += [("path", sp)] * int(np.sum(sp > 0.5 * nx))
+            if stationary:
+                # V = 0: every path direction is an eigenvector at 0 (X_c enters no row); the
+                # Ritz vectors of the zero cluster mix them with the conserved totals, so their
+                # number is the rank of the path parts of the vectors at 0 (to round-off)
+                zero = np.array([abs(modes[j][0]) < 1e-9 for j in cl])
+                npath = int(np.linalg.matrix_rank(np.array(pm)[zero], tol=1e-8 * nx)) if zero.any() else 0
+                labels += [("path", np.where(zero, sp, 0.0))] * min(npath, len(ph.path))
+            else:
+                labels += [("path", sp)] * int(np.sum(sp > 0.5 * nx))
         if stationary and abs(z0) < 1e-4 and not any(lab == "rotation" for lab, _ in labels):
             # the rotation of a stationary non-circular state (V = 0: no path part) with the
             # small rate of the grid's error of the symmetry: a vector parallel to T X
