@@ -402,12 +402,15 @@ def read_wave(path, i, tag="wave"):
     return name, lam, fn, gn
 
 
-def wave_on_grid(path, i, tokens, comm=None):
+def wave_on_grid(path, i, tokens, comm=None, tag="wave"):
     """Wave i of a branch file with the options ``tokens`` that built the branch (the noise
-    off): (P, WaveDAE with rotation, its transient DAE, the state X of the transient DAE)."""
-    name, lam, fn, gn = read_wave(path, i)
+    off): (P, WaveDAE with rotation, its transient DAE, the state X of the transient DAE).
+    ``tag`` 'mode<N>': state i of the stationary branch of -cell_tw_mode N (the WaveDAE with
+    the mode-N pin row)."""
+    name, lam, fn, gn = read_wave(path, i, tag)
     P = prm.from_tokens(list(tokens) + [f"-cell_{name}", repr(lam), "-cell_noise_amp", "0"])
-    w = WaveDAE(MODELS[P.model](P), comm or PETSc.COMM_SELF, rotation=True)
+    pin = int(tag[4:]) if tag.startswith("mode") else None
+    w = WaveDAE(MODELS[P.model](P), comm or PETSc.COMM_SELF, rotation=True, pin_mode=pin)
     tm = w.transient()
     X = tm.createGlobalVec()
     tm.scatter(fn, gn, X)

@@ -206,7 +206,7 @@ class WaveDAE(QuietParams, DAE):
             out = dict(out)
             out["amp"], out["amp_sin"] = shape_amplitude(self, X, self.pin_mode)
             data = self.gather(X)
-            sm = shape_measures(self.model, *data) if data is not None else None
+            sm = shape_measures(self.model, *data, along=0.0) if data is not None else None
             out.update(self.mpi.bcast(sm, root=0) if self.size > 1 else sm)
         return out
 
@@ -257,16 +257,19 @@ def shape_amplitude(dae, X, n):
     return ph.length * _allsum(dae, r["cos"]), ph.length * _allsum(dae, r["sin"])
 
 
-def shape_measures(model, f, g):
+def shape_measures(model, f, g, along=None):
     """Shape of a state (natural order): R range, the flattening along the motion
     (R(front) + R(rear) - R(side) - R(side'))/(2 mean R) with front = the direction of V
-    (interpolated), and min cos alpha."""
+    (interpolated; ``along``: this angle instead, e.g. 0 for a stationary state of mode n,
+    whose V is round-off), and min cos alpha."""
     pg = model.pg
     S = np.asarray(f["S"])[-1]
     R = pg.radius(S)
     ph = model.steady_phase()
     Vx, Vy = (g.get(k, 0.0) for k in ph.frame)
     a = math.atan2(Vy, Vx) if math.hypot(Vx, Vy) > 0 else 0.0
+    if along is not None:
+        a = float(along)
     c = np.fft.rfft(R) / pg.Nphi
     k = np.arange(len(c))
 
@@ -593,6 +596,17 @@ def spectrum(tdae, X, k=8, sigma=None, m=80, neutral_tol=1e-6, shifts=None):
                 labels.append(("rotation", np.array([abs(_wdot(tdae, w, modes[j][1], T)) for j in cl])))
             for o in Q + [r]:
                 o.destroy()
+        if stationary and abs(z0) < 1e-4 and not any(lab == "rotation" for lab, _ in labels):
+            # the rotation of a stationary non-circular state (V = 0: no path part) with the
+            # small rate of the grid's error of the symmetry: a vector parallel to T X
+            # (the tangent of the rigid rotations by trigonometric interpolation: the centred
+            # differences of T X differ from it by the grid's error, w-cosine 0.66 on 8 x 16)
+            if R is None:
+                R = rotation_tangent(tdae, X)
+                Rn = _wnorm(tdae, w, R)
+            cs = np.array([abs(_wdot(tdae, w, modes[j][1], R)) / (_wnorm(tdae, w, modes[j][1]) * Rn) for j in cl])
+            if np.any(cs > 0.9):
+                labels.append(("rotation", cs))
         if ph.path and abs(z0) < 1e-4:      # the lab-frame position X_c (X_c' = V): neutral (its
             # Ritz value is the least accurate of a dense cluster of slow modes: 1e-4 here)
             sc_ = tdae.field_scales()
@@ -629,17 +643,6 @@ def spectrum(tdae, X, k=8, sigma=None, m=80, neutral_tol=1e-6, shifts=None):
                 labels += [("path", np.where(zero, sp, 0.0))] * min(npath, len(ph.path))
             else:
                 labels += [("path", sp)] * int(np.sum(sp > 0.5 * nx))
-        if stationary and abs(z0) < 1e-4 and not any(lab == "rotation" for lab, _ in labels):
-            # the rotation of a stationary non-circular state (V = 0: no path part) with the
-            # small rate of the grid's error of the symmetry: a vector parallel to T X
-            # (the tangent of the rigid rotations by trigonometric interpolation: the centred
-            # differences of T X differ from it by the grid's error, w-cosine 0.66 on 8 x 16)
-            if R is None:
-                R = rotation_tangent(tdae, X)
-                Rn = _wnorm(tdae, w, R)
-            cs = np.array([abs(_wdot(tdae, w, modes[j][1], R)) / (_wnorm(tdae, w, modes[j][1]) * Rn) for j in cl])
-            if np.any(cs > 0.9):
-                labels.append(("rotation", cs))
         # each label to the vector of the cluster that carries it most (greedy, no reuse)
         lab_of = {}
         for lab, score in labels:
@@ -718,7 +721,8 @@ class WaveSolver(SteadySolver):
     def point(self, X, its, tangent_l=float("nan")):
         p = super().point(X, its, tangent_l)
         data = self.m.gather(X)
-        sm = shape_measures(self.m.model, *data) if data is not None else None
+        sm = (shape_measures(self.m.model, *data, along=None if self.m.pin_mode is None else 0.0)
+              if data is not None else None)
         sm = self.m.mpi.bcast(sm, root=0) if self.m.size > 1 else sm
         p.indicators.update(sm)
         p.natural = data                       # natural-order state (rank 0; None elsewhere)

@@ -87,7 +87,8 @@ def test_states_are_stationary_symmetric_and_not_circular(branch):
     """Every state of the mode-2 branch: V = 0 and omega = 0 to round-off (1e-14 um/min,
     the velocity scale is ~1), invariant under the rotation by pi (rotate_fields: every field
     to 1e-11 of its size), the amplitude held (cos 2 phi coefficient = a, sin = 0 to 1e-14),
-    and elongated: R_max - R_min > |a| (about 1.85 |a|)."""
+    and elongated: R_max - R_min > |a| (about 1.85 |a|), along x for a > 0 (the flattening
+    along x has the sign of a)."""
     SW = branch["SW"]
     ph = SW.m.phase()
     for q, a in zip(branch["pts"], (branch["amp"], 2 * branch["amp"], -branch["amp"])):
@@ -101,6 +102,7 @@ def test_states_are_stationary_symmetric_and_not_circular(branch):
         assert c == pytest.approx(a, abs=1e-13) and abs(s) < 1e-14
         assert q.indicators["amp"] == pytest.approx(a, abs=1e-13)
         assert q.indicators["R_max"] - q.indicators["R_min"] > abs(a)
+        assert np.sign(q.indicators["flattening"]) == np.sign(a)      # a > 0: elongated along x
 
 
 def test_pitchfork_even_in_the_amplitude_and_supercritical(branch):
