@@ -13,15 +13,14 @@ initialization, perturbed; random Xdot):
 2. one Jacobian (``DAE.eval_jacobian``): the Dual evaluation of the residual with
    petsccell/ad.py as committed at 83c00e0 ("old") and as now ("new"; swapped in place, the
    same DAE), the COO values and ``setValuesCOO`` + assembly;
-3. one record (``Simulation._write`` in memory): as in run.py, and with the prototypes of
-   benchmarks/core_patches.py (gather with a cached natural vector and scatter, one
-   finiteness check);
+3. one record in memory: a record at a step's end (``Simulation._write``) and, per record,
+   the records interpolated within a step evaluated together (``Simulation._write_batch``,
+   8 records; the gather of each included);
 4. the TS set-up (``make_ts``: matrix pattern, solvers) and the consistent initial state;
 5. whole runs, T = 50 min (--quick: 20 min) without records between 0 and T (bench_core's run
    C): CPU per Newton iteration of petsccell's default, of -snes_type ksponly -ts_bdf_order 4,
    and of that with the Jacobian reuse (-cell_jacobian_reuse 10); the floor (bench_core's
-   bare petsc4py TS) for the ratio; and the share of the records every 2 min (run A - run C)
-   with and without the record prototypes.
+   bare petsc4py TS) for the ratio; and the share of the records every 2 min (run A - run C).
 """
 from __future__ import annotations
 
@@ -42,7 +41,6 @@ import numpy as np  # noqa: E402
 from petsccell import study  # noqa: E402
 
 PETSc = study.init()
-import core_patches as cp  # noqa: E402
 import tscontrol as tc  # noqa: E402
 from petsccell import ad as ad_new  # noqa: E402
 from petsccell import params  # noqa: E402
@@ -152,10 +150,14 @@ def main(argv=None):
     def clear():
         sim.records.clear()
         sim.diag.clear()
-    rr = best({"record (Simulation._write), run.py": (lambda: (cp.uninstall(), clear()), lambda: sim._write(1.0, Xs), n),
-               "record, core_patches (cached gather)":
-                   (lambda: (cp.install("gather_points"), clear()), lambda: sim._write(1.0, Xs), n)}, rounds)
-    cp.uninstall()
+    Ys = [Xs.copy() for _ in range(8)]
+
+    def batch8():
+        sim._write_batch([(1.0 + 0.1 * i, sim.dae.gather(Y)) for i, Y in enumerate(Ys)])
+    rr = best({"record at a step's end (Simulation._write)": (clear, lambda: sim._write(1.0, Xs), n),
+               "record within a step, per record of a batch of 8 (Simulation._write_batch)":
+                   (clear, batch8, max(1, n // 8))}, rounds)
+    rr["record within a step, per record of a batch of 8 (Simulation._write_batch)"] /= 8
     r.update(rr)
 
     # set-up
@@ -182,30 +184,28 @@ def main(argv=None):
     out = []
     reps = 3 if a.quick else 5
     res = {}
-    for _ in range(reps):                 # interleaved: C, A (run.py), A (core_patches) of each variant
+    for _ in range(reps):                 # interleaved: C, A of each variant
         for name, pe, reuse in variants:
-            for kind in ("C", "A", "Ap"):
-                (cp.install if kind == "Ap" else cp.uninstall)("gather_points")
+            for kind in ("C", "A"):
                 ex = extra + (["-cell_output_dt", f"{T:g}"] if kind == "C" else [])
                 st = tc.run_case("simplified.opts", ex, petsc=pe, reuse=reuse)
                 k = (name, kind)
                 if k not in res or st["cpu_time"] < res[k]["cpu_time"]:
                     res[k] = st
-    cp.uninstall()
     for name, pe, reuse in variants:
-        C, A, Ap = res[(name, "C")], res[(name, "A")], res[(name, "Ap")]
-        shares = [(A["cpu_time"] - C["cpu_time"]) / A["cpu_time"], (Ap["cpu_time"] - C["cpu_time"]) / Ap["cpu_time"]]
+        C, A = res[(name, "C")], res[(name, "A")]
+        share = (A["cpu_time"] - C["cpu_time"]) / A["cpu_time"]
         per = C["cpu_time"] / C["newton_its"]
         out.append([name, f"{1e3 * per:.3f}", f"**{per / (fl['cpu_time'] / fl['newton_its']):.2f}**",
                     f"{C['residual_evals'] / C['newton_its']:.2f}", f"{C['jacobian_evals'] / C['newton_its']:.2f}",
-                    f"{C['steps']}/{C['newton_its']}", f"{100 * shares[0]:.0f} %", f"{100 * shares[1]:.0f} %"])
+                    f"{C['steps']}/{C['newton_its']}", f"{100 * share:.0f} %"])
     out.append(["floor (bench_core: bare petsc4py TS, bdf2 + Newton, COO Jacobian)",
                 f"{1e3 * fl['cpu_time'] / fl['newton_its']:.3f}", "1", f"{fl['residual_evals'] / fl['newton_its']:.2f}",
-                f"{fl['jacobian_evals'] / fl['newton_its']:.2f}", f"{fl['steps']}/{fl['newton_its']}", "", ""])
+                f"{fl['jacobian_evals'] / fl['newton_its']:.2f}", f"{fl['steps']}/{fl['newton_its']}", ""])
     print(f"\n## Runs of T = {T:g} min (CPU of Simulation.run, best of {reps}, interleaved)\n")
     print(study.md_table(["run", "ms per Newton it (no records)", "ratio to the floor (target <= 2)",
                           "residuals/it", "Jacobians/it (Dual)", "steps/Newton its",
-                          "records every 2 min: share, run.py", "share, core_patches"], out))
+                          "records every 2 min: share of the run"], out))
     print(f"\nLoad average at the end {study.load()}.")
 
 

@@ -81,6 +81,7 @@ class DAE:
                    split="conserved") for c in self.conserved] + list(getattr(self, "extra_globals", ()))
         self.dof = len(self.fields)
         self.fidx = {f.name: i for i, f in enumerate(self.fields)}
+        self._gather_cuts = None      # (field name, index into the gathered points), made at the first gather
         self.gidx = {g.name: k for k, g in enumerate(self.globals)}
         self.grid = model.grid()
         self.layout = L = DMDALayout(self.grid, [f.name for f in self.fields], len(self.globals), self.comm)
@@ -143,10 +144,12 @@ class DAE:
         if r is None:
             return None
         pts, gv = r
-        f = {}
-        for fl in self.fields:
-            shp = self.grid.location_shape(fl.loc)
-            f[fl.name] = pts[tuple(slice(0, n) for n in shp) + (self.fidx[fl.name],)].copy()
+        # views of the fresh array of gather_points, one block per field (no copies)
+        cut = self._gather_cuts
+        if cut is None:
+            cut = self._gather_cuts = [(fl.name, tuple(slice(0, n) for n in self.grid.location_shape(fl.loc))
+                                        + (self.fidx[fl.name],)) for fl in self.fields]
+        f = {name: pts[ix] for name, ix in cut}
         return f, {g.name: float(gv[k]) for k, g in enumerate(self.globals)}
 
     def scatter(self, fields, globals_, X):

@@ -66,6 +66,7 @@ class Fragment1D(Model):
     def __init__(self, P):
         super().__init__(P)
         self.N = self.P.N
+        self._face_weights = None     # the trapezoidal weights of the faces (diagnostics)
 
     def grid(self):
         return Grid1D(self.P.N, stencil_width=1)
@@ -165,32 +166,45 @@ class Fragment1D(Model):
         """int F_u = s Phi_u L v_b entering the force balance (0 in the simplified model)."""
         return 0.0
 
+    # diagnostics and observables broadcast over a leading axis of records (Model.records_batch)
+    batch_records = True
+
     def diagnostics(self, f, g):
         """Derived output from the full arrays (rank 0): traction F = Phi0 c_sa theta v_c on
         the faces (with the face friction of the residual), F_c = Phi0 theta v_c on the cells,
         the residual of the integral force balance int (F_v + F_u) (trapezoidal rule, as in
         the v_b row; it is a row of the system, so it vanishes to the Newton tolerance) and
         relative to int |F_v| + |int F_u|, the F-actin mass int theta and its net assembly
-        int R(theta)."""
+        int R(theta).  The arrays may carry a leading axis of records (then g's values are
+        arrays over it)."""
         P = self.P
         th, csa, v = f["theta"], f["c_sa"], f["v"]
-        vb = g["v_b"]
+        vb = np.asarray(g["v_b"])[..., None]
         ph = P.Phi0 * csa * th
-        phf = np.concatenate([[ph[0]], 0.5 * (ph[1:] + ph[:-1]), [ph[-1]]])
+        phf = np.concatenate([ph[..., :1], 0.5 * (ph[..., 1:] + ph[..., :-1]), ph[..., -1:]], axis=-1)
         F = phf * (P.kappa * v + vb)                                 # Pa/um on faces
-        vc = P.kappa * 0.5 * (v[1:] + v[:-1]) + vb
-        w = np.full(self.N + 1, P.h)
-        w[0] = w[-1] = 0.5 * P.h
-        fb = np.sum(w * F) + self.membrane_force(g)
-        scale = np.sum(w * np.abs(F)) + abs(self.membrane_force(g))
+        vc = P.kappa * 0.5 * (v[..., 1:] + v[..., :-1]) + vb
+        w = self._face_weights
+        if w is None or w.shape[0] != self.N + 1 or w[1] != P.h:
+            w = np.full(self.N + 1, P.h)
+            w[0] = w[-1] = 0.5 * P.h
+            self._face_weights = w
+        mf = self.membrane_force(g)
+        fb = np.sum(w * F, axis=-1) + mf
+        scale = np.sum(w * np.abs(F), axis=-1) + np.abs(mf)
+        with np.errstate(invalid="ignore", divide="ignore"):
+            rel = np.where(scale > 0, fb / scale, 0.0)
         return {"force/F": F, "force/F_c": P.Phi0 * th * vc,
                 "diagnostics/force_balance": fb,
-                "diagnostics/force_balance_rel": fb / scale if scale > 0 else 0.0,
-                "diagnostics/actin_mass": np.sum(P.h * th),
-                "diagnostics/actin_assembly": np.sum(P.h * laws.assembly(th, P)[0])}
+                "diagnostics/force_balance_rel": rel if np.ndim(rel) else float(rel),
+                "diagnostics/actin_mass": np.sum(P.h * th, axis=-1),
+                "diagnostics/actin_assembly": np.sum(P.h * laws.assembly(th, P)[0], axis=-1)}
 
     def observables(self, f, g):
         return {"v_b": float(g["v_b"]), "actin_mass": float(np.sum(self.P.h * f["theta"]))}
+
+    def observables_batch(self, F, G):
+        return {"v_b": np.asarray(G["v_b"], dtype=float), "actin_mass": np.sum(self.P.h * F["theta"], axis=-1)}
 
     def indicators(self, f, g):
         """Fig. CurvesFcsa's indicators from full arrays: the load |F_c| = |Phi0 theta v_c|

@@ -177,20 +177,26 @@ class FullFragment(Fragment1D):
         d = super().diagnostics(f, g)
         P = self.P
         th, mb, p, v = f["theta"], f["m_b"], f["p"], f["v"]
-        tauL, tauR = tips.tensions(g["v_b"], P)
-        gL, gR = th[0] / (1 - th[0]), th[-1] / (1 - th[-1])
-        for side, thc, V, ptip, mbc, tau in (
-                ("left", th[0], v[0], p[0] - 0.5 * P.h * P.varphi * gL * v[0], mb[0], tauL),
-                ("right", th[-1], -v[-1], p[-1] + 0.5 * P.h * P.varphi * gR * v[-1], mb[-1], tauR)):
-            stim = P.stim_poly if side == "left" else 0.0
-            _, (pf, pc, r, D) = tips.tip_balance(np.array([thc]), np.array([V]), np.array([ptip]),
-                                                 np.array([mbc]), tau, P, stim=stim)
-            d[f"tips/V_{side}"] = V
-            d[f"tips/tau_{side}"] = tau
-            one = lambda x: float(np.ravel(x)[0])
-            d[f"tips/p_poly_{side}"] = (1 + stim) * one(pf + pc)
-            d[f"tips/drive_{side}"] = one(D)
-            d[f"tips/resistance_{side}"] = one(r)
-            d[f"tips/theta_{side}"] = thc
-        d["diagnostics/myosin_total"] = np.sum(P.h * (f["m_f"] + f["m_b"]))
+        tauL, tauR = tips.tensions(np.asarray(g["v_b"], dtype=float), P)
+        th0, th1 = th[..., 0], th[..., -1]
+        gL, gR = th0 / (1 - th0), th1 / (1 - th1)
+        # both tips in one evaluation of the (elementwise) tip law: left, right on the last axis
+        thc = np.stack([th0, th1], axis=-1)
+        V = np.stack([v[..., 0], -v[..., -1]], axis=-1)
+        ptip = np.stack([p[..., 0] - 0.5 * P.h * P.varphi * gL * v[..., 0],
+                         p[..., -1] + 0.5 * P.h * P.varphi * gR * v[..., -1]], axis=-1)
+        stim = np.array([P.stim_poly, 0.0])
+        tau = np.stack(np.broadcast_arrays(tauL, tauR), axis=-1) * 1.0
+        _, (pf, pc, r, D) = tips.tip_balance(thc, V, ptip, np.stack([mb[..., 0], mb[..., -1]], axis=-1), tau, P,
+                                             stim=stim)
+        pp = (1 + stim) * (pf + pc)
+        one = float if thc.ndim == 1 else (lambda a: a)       # a record: floats; records: arrays
+        for i, side in enumerate(("left", "right")):
+            d[f"tips/V_{side}"] = one(V[..., i])
+            d[f"tips/tau_{side}"] = one(tau[..., i])
+            d[f"tips/p_poly_{side}"] = one(pp[..., i])
+            d[f"tips/drive_{side}"] = one(D[..., i])
+            d[f"tips/resistance_{side}"] = one(r[..., i])
+            d[f"tips/theta_{side}"] = one(thc[..., i])
+        d["diagnostics/myosin_total"] = np.sum(P.h * (f["m_f"] + f["m_b"]), axis=-1)
         return d

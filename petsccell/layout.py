@@ -111,23 +111,29 @@ class StateBase:
     trailing field axis), ``self.fidx``, ``self.sw``, ``self.dim``, ``self.gvals``,
     ``self.index``, ``self.shape``."""
 
-    def _setup(self, dual, deriv):
+    def _setup(self, dual, deriv, ix=None):
         self.dual, self.deriv = dual, deriv
         self._cache = {}
+        # (name, offset as given) -> (index into the padded array, seed key): shared by the
+        # states of one layout (they have the same shape, fields and width), else per state
+        self._ix = {} if ix is None else ix
 
     def C(self, name, o=0):
-        c = self._cache.get((name, o))
+        raw = (name, o)
+        c = self._cache.get(raw)
         if c is not None:
             return c
-        raw = (name, o)
-        o = as_offset(o, self.dim)
-        key = (name, o)
-        ot = offset_tuple(o)
-        s = self.sw
-        if any(abs(x) > s for x in ot):
-            raise ValueError(f"offset {o} exceeds the stencil width {s}")
-        sl = tuple(slice(s + x, s + x + n) for x, n in zip(ot, self.shape))
-        v = self._pad[sl + (self.fidx[name],)]
+        e = self._ix.get(raw)
+        if e is None:
+            oo = as_offset(o, self.dim)
+            ot = offset_tuple(oo)
+            s = self.sw
+            if any(abs(x) > s for x in ot):
+                raise ValueError(f"offset {oo} exceeds the stencil width {s}")
+            sl = tuple(slice(s + x, s + x + n) for x, n in zip(ot, self.shape))
+            e = self._ix[raw] = (sl + (self.fidx[name],), (name, oo))
+        ix, key = e
+        v = self._pad[ix]
         if self.dual:
             v = ad.Dual.seed(v, key, self.deriv)
         self._cache[raw] = v
@@ -179,7 +185,10 @@ class State(StateBase):
         self.fidx = fidx
         self._pad = pad
         self.gvals = gvals
-        self._setup(dual, deriv)
+        cache = layout._state_ix.get(id(fidx))
+        if cache is None or cache[0] is not fidx:
+            cache = layout._state_ix[id(fidx)] = (fidx, {})
+        self._setup(dual, deriv, cache[1])
 
 
 # ======================================================================= layouts ====
@@ -202,6 +211,7 @@ class LayoutBase:
         self.nda = self.npoints * dof
         self.ntot = self.nda + nglobals
         self._gcache = {}
+        self._state_ix = {}      # id(fidx) -> (fidx, the States' index table: StateBase.C)
 
     def _setup_owned(self, lo, hi):
         self.lo, self.hi = tuple(lo), tuple(hi)
@@ -438,25 +448,33 @@ class DMDALayout(LayoutBase):
         return vals
 
     def gather_points(self, X):
-        """On rank 0: (point values in natural order, shape grid.shape + (dof,), global
-        values); None elsewhere.  Collective."""
-        PETSc = _petsc()
-        self._gvec.getArray()[:] = X.getArray(readonly=True)[:self.n_own * self.dof]
-        nat = self.da.createNaturalVec()
-        self.da.globalToNatural(self._gvec, nat)
-        sc, out = PETSc.Scatter.toZero(nat)
-        sc.scatter(nat, out, False, PETSc.Scatter.Mode.FORWARD)
+        """On rank 0: (point values in natural order, grid.shape + (dof,), a view of a fresh
+        array in which each dof is contiguous, so that its fields are views), global values);
+        None elsewhere.  Collective.  On one rank the PETSc order is the natural order: one
+        copy; on more the natural vector and the scatter to rank 0 are made once and kept."""
+        n = self.n_own * self.dof
+        if self.size == 1:
+            a = X.getArray(readonly=True)[:n]
+        else:
+            PETSc = _petsc()
+            cache = getattr(self, "_gather_cache", None)
+            if cache is None:
+                nat = self.da.createNaturalVec()
+                sc, out = PETSc.Scatter.toZero(nat)
+                cache = self._gather_cache = (nat, sc, out)
+            nat, sc, out = cache
+            self._gvec.getArray()[:] = X.getArray(readonly=True)[:n]
+            self.da.globalToNatural(self._gvec, nat)
+            sc.scatter(nat, out, False, PETSc.Scatter.Mode.FORWARD)
+            a = out.getArray(readonly=True) if self.rank == 0 else None
         gv = self.globals_of(X)
-        res = None
-        if self.rank == 0:
-            a = out.getArray(readonly=True).reshape(self.shape[::-1] + (self.dof,))
-            if self.dim > 1:
-                a = a.transpose(tuple(range(self.dim - 1, -1, -1)) + (self.dim,))
-            res = (np.array(a), gv)
-        sc.destroy()
-        out.destroy()
-        nat.destroy()
-        return res
+        if self.rank != 0:
+            return None
+        # natural order: the first grid index fastest, the dof innermost; one copy into
+        # (dof,) + shape[::-1] (each dof contiguous), returned as the view grid.shape + (dof,)
+        d = self.dim
+        blk = a.reshape(self.shape[::-1] + (self.dof,)).transpose((d,) + tuple(range(d))).copy()
+        return blk.transpose(tuple(range(d, 0, -1)) + (0,)), gv
 
     def scatter_points(self, pts, gvals, X):
         """Fill X from natural-order point values (grid.shape + (dof,), the same on every

@@ -9,6 +9,8 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
+import numpy as np
+
 from .blocks import stress
 
 
@@ -141,6 +143,35 @@ class Model:
 
     def diagnostics(self, f, g):
         return {}
+
+    # The records between two time steps are evaluated together (``run.Simulation``): F
+    # maps a field to its n records stacked on a first axis, G a global to its n values.
+    # A model whose observables and diagnostics broadcast over such a leading axis says so
+    # (``batch_records = True``) and they are called once; else once per record.
+    batch_records = False
+
+    def records_batch(self, F, G, n):
+        """(observables, diagnostics) of n records: name -> array with the records on the
+        first axis (the diagnostics' per-record shapes as in ``diagnostics``)."""
+        if self.batch_records:
+            obs = self.observables_batch(F, G)
+            diag = self.diagnostics(F, G)
+            return ({k: np.broadcast_to(np.asarray(v, dtype=float), (n,)) for k, v in obs.items()},
+                    {k: (np.full(n, float(v)) if np.ndim(v) == 0 else v) for k, v in diag.items()})
+        obs, diag = {}, {}
+        for i in range(n):
+            fi = {k: a[i] for k, a in F.items()}
+            gi = {k: float(a[i]) for k, a in G.items()}
+            for k, v in self.observables(fi, gi).items():
+                obs.setdefault(k, []).append(v)
+            for k, v in self.diagnostics(fi, gi).items():
+                diag.setdefault(k, []).append(v)
+        return ({k: np.asarray(v, dtype=float) for k, v in obs.items()},
+                {k: np.asarray(v) for k, v in diag.items()})
+
+    def observables_batch(self, F, G):
+        """The observables of stacked records (only with ``batch_records``)."""
+        raise NotImplementedError
 
     def coordinates(self):
         return {}

@@ -27,6 +27,7 @@ from mpi4py import MPI  # noqa: I001  (after PETSc: PetscInitialize starts MPI, 
 from . import __version__, solvers
 from . import params as prm
 from .dae import make
+from .model import Model
 from .defaults import TS_DEFAULTS
 from .options import OptionsManager
 from .output import RunWriter, human_bytes, read_record, record_bytes, static_bytes
@@ -682,17 +683,17 @@ class Simulation:
         head = None
         if data is not None:
             f, g = data
-            if not (np.isfinite(np.fromiter(g.values(), float, len(g))).all()
-                    and all(np.isfinite(a).all() for a in f.values())):
+            if not _finite(f, g):
                 self.failure = f"non-finite state at t = {t:.6g} min"
             obs = dae.model.observables(f, g)
             stop = dae.model.stop_reason(t, f, g)
             if stop and self.failure is None:
                 self.failure = stop
             diag = dae.model.diagnostics(f, g)
+            keep = self.diag
             for k, v in diag.items():
-                if np.ndim(v) == 0:
-                    self.diag.setdefault(k, []).append(float(v))
+                if type(v) is float or np.ndim(v) == 0:
+                    keep.setdefault(k, []).append(float(v))
             if self.writer is not None:
                 ts = getattr(self, "ts", None)
                 self.writer.write(t, f, g, obs, diag, dt=ts.getTimeStep() if ts is not None else float("nan"))
@@ -700,6 +701,47 @@ class Simulation:
         if self.comm.getSize() > 1:          # one broadcast, and none on one rank
             head, self.failure = self.comm.tompi4py().bcast((head, self.failure), root=0)
         self.records.append((t, head))
+
+    def _write_batch(self, batch):
+        """The records interpolated within one step, [(t, gathered state)], as one batch:
+        the finiteness check, observables and diagnostics of all of them at once
+        (``Model.records_batch``), then each written and kept as ``_write`` does; the
+        records after the first that fails (non-finite, a stop reason) are dropped, as the
+        record loop stops there."""
+        if not batch:
+            return
+        dae = self.dae
+        model = dae.model
+        heads, fail = [], None
+        if batch[0][1] is not None:                  # rank 0
+            n = len(batch)
+            F = {k: np.stack([d[0][k] for _, d in batch]) for k in batch[0][1][0]}
+            G = {k: np.array([d[1][k] for _, d in batch]) for k in batch[0][1][1]}
+            ok = _finite_batch(F, G, n)
+            obs, diag = model.records_batch(F, G, n)
+            own_stop = type(model).stop_reason is not Model.stop_reason
+            ts = getattr(self, "ts", None)
+            dt = ts.getTimeStep() if ts is not None else float("nan")
+            scal = [k for k, v in diag.items() if np.ndim(v) == 1]
+            hv = obs[model.headline]
+            for i, (t, (f, g)) in enumerate(batch):
+                if not ok[i]:
+                    fail = f"non-finite state at t = {t:.6g} min"
+                elif own_stop:
+                    fail = model.stop_reason(t, f, g)
+                for k in scal:
+                    self.diag.setdefault(k, []).append(float(diag[k][i]))
+                if self.writer is not None:
+                    self.writer.write(t, f, g, {k: float(v[i]) for k, v in obs.items()},
+                                      {k: v[i] for k, v in diag.items()}, dt=dt)
+                heads.append(float(hv[i]))
+                if fail:
+                    break
+        if self.comm.getSize() > 1:          # one broadcast per batch, and none on one rank
+            heads, fail = self.comm.tompi4py().bcast((heads, fail), root=0)
+        self.records.extend((t, h) for (t, _), h in zip(batch, heads))
+        if fail and self.failure is None:
+            self.failure = fail
 
     def _record(self, t, X):
         self._write(t, X)
@@ -777,23 +819,30 @@ class Simulation:
         if step == 0:
             return
         eps = 1e-9 * max(1.0, abs(t))
+        batch = []        # the records interpolated within this step (``_write_batch``)
         while self.failure is None and self._next_out <= t + eps:
             if abs(self._next_out - t) <= eps:
-                self._write(t, X)
-            else:
-                # the BDF interpolant of all unknowns (accurate to the integration
-                # tolerance); with -cell_output_project the algebraic unknowns are then
-                # projected back onto the constraints at that time
+                self._write_batch(batch)
+                batch = []
+                if self.failure is None:
+                    self._write(t, X)
+            elif not P.output_project:
+                # the BDF interpolant of all unknowns (accurate to the integration tolerance)
                 ts.interpolate(self._next_out, self._Y)
-                if P.output_project:
-                    r = self.dae.solve_algebraic(self._next_out, self._Y, prefix="output_", lag=5)
-                    if r < 0:
-                        self.failure = (f"the state at t = {self._next_out:g} min (interpolated between steps) has "
-                                        f"no consistent flow: Newton on the algebraic equations {snes_reason(r)} "
-                                        f"(step size {ts.getTimeStep():.3g} min at t = {t:.6g} min)")
-                        return
+                batch.append((self._next_out, self.dae.gather(self._Y)))
+            else:
+                # -cell_output_project: the interpolant's algebraic unknowns projected back
+                # onto the constraints at that time (one Newton solve per record)
+                ts.interpolate(self._next_out, self._Y)
+                r = self.dae.solve_algebraic(self._next_out, self._Y, prefix="output_", lag=5)
+                if r < 0:
+                    self.failure = (f"the state at t = {self._next_out:g} min (interpolated between steps) has "
+                                    f"no consistent flow: Newton on the algebraic equations {snes_reason(r)} "
+                                    f"(step size {ts.getTimeStep():.3g} min at t = {t:.6g} min)")
+                    return
                 self._write(self._next_out, self._Y)
             self._next_out += P.output_dt
+        self._write_batch(batch)
         if self.failure is not None:      # stops at the next post-step
             return
         now = time.perf_counter()
@@ -808,6 +857,36 @@ class Simulation:
             self.log(f"  t = {t:10.4f} / {t_end:g} min  ({100 * t / t_end:5.1f}%)  "
                      f"{name} = {val:+.6e}  dt = {ts.getTimeStep():.3e}  step {step}  "
                      f"Newton {ts.getSNESIterations()}  [{now - self._t_wall0:.1f} s]")
+
+
+def _finite(f, g):
+    """True if every field value and global is finite: one sum per field (a NaN or an
+    infinity makes the sum non-finite), the exact test only where a sum is not finite (an
+    overflow of finite values)."""
+    with np.errstate(over="ignore", invalid="ignore"):
+        total = sum(g.values(), 0.0)
+        for a in f.values():
+            total += float(np.add.reduce(a, axis=None))
+    if math.isfinite(total):
+        return True
+    return bool(np.isfinite(np.fromiter(g.values(), float, len(g))).all()
+                and all(np.isfinite(a).all() for a in f.values()))
+
+
+def _finite_batch(F, G, n):
+    """Per record (first axis) True if all its field values and globals are finite (the
+    test of ``_finite`` on stacked records)."""
+    with np.errstate(over="ignore", invalid="ignore"):
+        tot = np.zeros(n)
+        for a in G.values():
+            tot += a
+        for a in F.values():
+            tot += np.add.reduce(a.reshape(n, -1), axis=1)
+    ok = np.isfinite(tot)
+    for i in np.flatnonzero(~ok):         # an overflow of finite values is finite
+        ok[i] = (all(np.isfinite(a[i]).all() for a in F.values())
+                 and all(np.isfinite(a[i]) for a in G.values()))
+    return ok
 
 
 def run_attributes(P, argv):

@@ -61,3 +61,26 @@ def test_array_state_matches_dmda_state_and_offsets_wrap():
     assert U.G("G") == 1.5
     with pytest.raises(ValueError):
         U.C("a", (3, 0))                                                  # beyond the width
+
+
+@pytest.mark.parametrize("names", [["a"], ["a", "b"]])
+def test_gathered_fields_are_fresh_arrays(names):
+    """gather returns the state in natural order as arrays of its own: a later change of
+    the Vec (or another gather) does not change them (one dof: the PETSc array itself
+    must not be handed out)."""
+    sys.path.insert(0, os.path.dirname(__file__))
+    from toy2d import Toy2D
+    from petsccell.layout import DMDALayout
+    m = Toy2D((5, 7))
+    L = DMDALayout(m.grid(), names, 1, PETSc.COMM_SELF)
+    X = PETSc.Vec().createSeq(L.ntot, comm=PETSc.COMM_SELF)
+    vals = np.arange(L.ntot, dtype=float)
+    X.getArray()[:] = vals
+    pts, gv = L.gather_points(X)
+    assert pts.shape == (5, 7, len(names)) and gv[0] == vals[-1]
+    for k in range(len(names)):      # natural order: the first index fastest, the dof innermost
+        np.testing.assert_array_equal(pts[..., k], vals[:-1].reshape(7, 5, len(names))[..., k].T)
+    keep = pts.copy()
+    X.set(-1.0)
+    L.gather_points(X)
+    np.testing.assert_array_equal(pts, keep)

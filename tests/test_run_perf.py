@@ -176,3 +176,70 @@ def test_direct_on_a_2d_grid_is_mumps_and_agrees_with_petscs_lu():
         assert sa[k] == sb[k], (k, sa[k], sb[k])
     xa, xb = a.X.getArray(), b.X.getArray()
     assert np.max(np.abs(xa - xb)) <= 1e-9 * np.max(np.abs(xa))
+
+
+def test_record_finiteness_check():
+    """run._finite (one sum per field): a NaN or an infinity anywhere is caught, also when
+    two infinities cancel in a sum; finite values whose sum overflows are finite."""
+    from petsccell.run import _finite
+    f = {"a": np.ones((3, 4)), "b": np.zeros(5)}
+    assert _finite(f, {"V": 1.0})
+    for name, where in (("a", (1, 2)), ("b", (4,))):
+        for bad in (np.nan, np.inf, -np.inf):
+            g = {k: v.copy() for k, v in f.items()}
+            g[name][where] = bad
+            assert not _finite(g, {"V": 1.0})
+    assert not _finite(f, {"V": np.nan})
+    assert not _finite({"a": np.array([np.inf]), "b": np.array([-np.inf])}, {})
+    assert _finite({"a": np.full(4, 1e308), "b": np.full(2, -1e308)}, {"V": 1e308})
+
+
+@pytest.mark.parametrize("opts", ["simplified.opts", "polarized.opts"])
+def test_batched_records_equal_records_one_at_a_time(opts, tmp_path):
+    """The records interpolated within a step are evaluated as one batch (the 1-D models'
+    vectorized observables and diagnostics, Model.records_batch).  The same run with the
+    model's per-record path gives the same records and diagnostics, and every record in
+    the HDF5 file has the diagnostics of its own fields."""
+    import h5py
+    extra = ["-cell_N", "40", "-cell_t_final", "30", "-cell_output_dt", "0.25", "-cell_steady_tol", "0"]
+    runs = []
+    for batch in (True, False):
+        path = os.path.join(ROOT, "options", opts)
+        P = params.from_options_file(path, extra + ["-cell_progress", "0"])
+        with study.petsc_options(None, study.file_petsc_options(path)):
+            out = str(tmp_path / f"r{int(batch)}.h5")
+            sim = Simulation(P, comm=PETSc.COMM_SELF, output=out, log=lambda *a, **k: None)
+            sim.dae.model.batch_records = batch
+            sim.run()
+        runs.append((sim, out))
+    (a, fa), (b, fb) = runs
+    assert len(a.records) == len(b.records) > 2 * a.stats_["steps"] // 3     # several records per step
+    np.testing.assert_array_equal(np.array(a.records), np.array(b.records))
+    assert a.diag.keys() == b.diag.keys() and len(a.diag) >= 4
+    for k in a.diag:
+        np.testing.assert_allclose(a.diag[k], b.diag[k], rtol=1e-14, atol=0, err_msg=k)
+    m = a.dae.model
+    with h5py.File(fa, "r") as f:
+        n = len(f["t"])
+        names = [k for k in m.diagnostic_layout() if k in f]
+        assert n == len(a.records) and len(names) >= 4
+        for i in range(0, n, max(1, n // 7)):
+            fi = {fl.name: f["fields/" + fl.name][i] for fl in a.dae.fields}
+            gi = {g.name: float(f["globals/" + g.name][i]) for g in m.GLOBALS}
+            d = m.diagnostics(fi, gi)
+            for k in names:
+                np.testing.assert_allclose(f[k][i], d[k], rtol=1e-13, atol=1e-300, err_msg=f"{k} at record {i}")
+
+
+def test_batched_finiteness_check():
+    """run._finite_batch: the records (first axis) with a NaN or an infinity are flagged,
+    the others and an overflow of finite values are finite."""
+    from petsccell.run import _finite_batch
+    F = {"a": np.ones((4, 3, 2)), "b": np.zeros((4, 5))}
+    G = {"V": np.ones(4)}
+    F["a"][2, 1, 0] = np.nan
+    F["b"][3, 0], F["b"][3, 1] = np.inf, -np.inf
+    G["V"][0] = np.inf
+    np.testing.assert_array_equal(_finite_batch(F, G, 4), [False, True, False, False])
+    big = {"a": np.full((2, 3), 1e308)}
+    np.testing.assert_array_equal(_finite_batch(big, {}, 2), [True, True])
