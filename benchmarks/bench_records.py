@@ -3,7 +3,7 @@ default) against its projection onto the algebraic rows (-cell_output_project 1)
 and cost (issue 16, item 2), and the records' share of the run's CPU (against the same run
 with records at the end only).
 
-    .venv/bin/python benchmarks/bench_records.py [--quick]
+    .venv/bin/python benchmarks/bench_records.py [--quick] [--repeat K]   (K: the share from the best of K runs each)
 
 For options/simplified.opts (N = 200: `make run`'s case; --quick: N = 100) and
 options/polarized.opts (full model, N = 400; not in --quick), each method runs twice with
@@ -33,16 +33,18 @@ from petsccell import study  # noqa: E402
 study.init()
 import tscontrol as tc  # noqa: E402
 
-METHODS = [("bdf2 (default), -ts_rtol 1e-5", {"ts_rtol": "1e-5", "ts_atol": "1e-5"}, None),
+METHODS = [("bdf2 (default), -ts_rtol 1e-5", {"ts_rtol": "1e-5", "ts_atol": "1e-5"}, None, None),
            ("bdf4-1step, -ts_rtol 1e-4", {"ts_bdf_order": "4", "snes_type": "ksponly", "ts_rtol": "1e-4",
-                                          "ts_atol": "1e-4"}, None),
+                                          "ts_atol": "1e-4"}, None, None),
            ("bdfvar-1step, -ts_rtol 1e-5", {"snes_type": "ksponly", "ts_rtol": "1e-5", "ts_atol": "1e-5"},
-            {"kmax": 5})]
+            {"kmax": 5}, None),
+           ("bdfvar4-1step-reuse (-cell_jacobian_reuse 10), -ts_rtol 3e-4",
+            {"snes_type": "ksponly", "ts_rtol": "3e-4", "ts_atol": "3e-4"}, {"kmax": 4}, 10)]
 
 
-def records(opts, extra, petsc, order=None, project=False):
+def records(opts, extra, petsc, order=None, project=False, reuse=None):
     st = tc.run_case(opts, list(extra) + (["-cell_output_project", "1"] if project else []), petsc=petsc,
-                     order=order, keep_records=True)
+                     order=order, reuse=reuse, keep_records=True)
     t = np.array([r[0] for r in st["records"]])
     v = np.array([r[1] for r in st["records"]])
     return t, v, st
@@ -51,11 +53,14 @@ def records(opts, extra, petsc, order=None, project=False):
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--quick", action="store_true", help="simplified N = 100 only")
+    ap.add_argument("--repeat", type=int, default=1,
+                    help="the share from the best CPU of this many runs with and without records, interleaved")
     a = ap.parse_args(argv)
     cases = [("simplified.opts", ["-cell_N", "100" if a.quick else "200"])]
     if not a.quick:
         cases.append(("polarized.opts", []))
-    cmd = ".venv/bin/python benchmarks/bench_records.py" + (" --quick" if a.quick else "")
+    cmd = ".venv/bin/python benchmarks/bench_records.py" + (" --quick" if a.quick else "") + (
+        f" --repeat {a.repeat}" if a.repeat != 1 else "")
     print(study.header("Records between steps: interpolated vs projected", cmd))
     rows = []
     t0 = time.perf_counter()
@@ -66,17 +71,22 @@ def main(argv=None):
         scale = np.max(np.abs(vr))
         print(f"  {label}: reference {len(tr)} records, max |v_b| {scale:.4e} um/min ({sr['cpu_time']:.1f} s)",
               flush=True)
-        for name, pe, order in METHODS:
+        for name, pe, order, reuse in METHODS:
             out = {}
             for proj in (False, True):
-                t, v, st = records(opts, extra + ["-cell_steady_tol", "0"], pe, order, project=proj)
+                t, v, st = records(opts, extra + ["-cell_steady_tol", "0"], pe, order, project=proj, reuse=reuse)
                 if len(t) != len(tr) or np.max(np.abs(t - tr)) > 1e-9:
                     raise SystemExit(f"bench_records: record times differ ({label}, {name})")
-                out[proj] = (np.max(np.abs(v - vr)) / scale, abs(v[-1] - vr[-1]) / abs(vr[-1]), st["cpu_time"],
-                             st["residual_evals"], v)
+                out[proj] = [np.max(np.abs(v - vr)) / scale, abs(v[-1] - vr[-1]) / abs(vr[-1]), st["cpu_time"],
+                             st["residual_evals"], v]
             # the same run without records between 0 and 1500 min: the records' share of the CPU
-            c_none = tc.run_case(opts, extra + ["-cell_steady_tol", "0", "-cell_output_dt", "1500"], petsc=pe,
-                                 order=order)["cpu_time"]
+            # (best of --repeat runs each, interleaved with runs with the interpolated records)
+            none = ["-cell_steady_tol", "0", "-cell_output_dt", "1500"]
+            c_none = tc.run_case(opts, extra + none, petsc=pe, order=order, reuse=reuse)["cpu_time"]
+            for _ in range(a.repeat - 1):
+                out[False][2] = min(out[False][2], records(opts, extra + ["-cell_steady_tol", "0"], pe, order,
+                                                           reuse=reuse)[2]["cpu_time"])
+                c_none = min(c_none, tc.run_case(opts, extra + none, petsc=pe, order=order, reuse=reuse)["cpu_time"])
             share = {p_: (out[p_][2] - c_none) / out[p_][2] for p_ in (False, True)}
             d = np.max(np.abs(out[False][4] - out[True][4])) / scale
             rows.append([label, name, f"{out[False][0]:.2e}", f"{out[True][0]:.2e}", f"{d:.1e}",
