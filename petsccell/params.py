@@ -303,7 +303,7 @@ PARAMS = [
           group="continuation"),
     Param("tw_mode", 1, "", "2-D continue: the angular mode n of the branch switch from the radial branch: "
           "1 the travelling waves (the n = 1 crossing), n >= 2 the stationary states of n-fold symmetry "
-          "(the crossing of the rightmost n rate; an elongated cell for n = 2)", kind="int", bounds="int>=1",
+          "(the crossing of the rightmost n rate; an elongated cell for n = 2)", kind="int", bounds="int:1:1000000",
           group="continuation"),
     Param("tw_amp", 0.0, "um", "2-D continue, -cell_tw_mode n >= 2: the amplitude a of the first stationary state "
           "of the switch, the cos(n phi) coefficient of the edge's S = R^2/2 over the cell radius (R's to first "
