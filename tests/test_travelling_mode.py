@@ -160,14 +160,27 @@ def test_pin_row_jacobian_against_fd():
     assert D[io, iv] == 0.0 and np.count_nonzero(A[io]) >= 9 and np.any(D[:, io] != 0.0)
 
 
-def test_cli_continue_mode2_writes_the_branch(tmp_path):
+CONT = ["continue", "-options_file", OPTS, *GRID, "-cell_m_f0", "4.8", "-cell_cont_param", "m_f0", "-cell_cont_to",
+        "5.2", "-cell_cont_ds", "0.3", "-cell_cont_points", "3", "-cell_tw_mode", "2", "-cell_eig_shifts", "0.005,6"]
+
+
+@pytest.fixture(scope="module")
+def cli_run(tmp_path_factory):
+    stem = str(tmp_path_factory.mktemp("mode2") / "m2")
+    r = run_cli(CONT + ["-cell_cont_out", stem])
+    return stem, r
+
+
+def _csv(stem):
+    rows = open(stem + ".csv").read().splitlines()
+    return rows[0].split(","), [x.split(",") for x in rows[1:]]
+
+
+def test_cli_continue_mode2_writes_the_branch(cli_run):
     """`petsccell continue -cell_tw_mode 2` on 8 x 16 grade 64: the n = 2 branch point,
     'pitchfork: supercritical', the rows 'mode2' in the CSV with the speed ~0, the amplitude
     and the n = 2 rate columns, the h5 branch 'mode2' with its states."""
-    stem = str(tmp_path / "m2")
-    r = run_cli(["continue", "-options_file", OPTS, *GRID, "-cell_m_f0", "4.8", "-cell_cont_param", "m_f0",
-                 "-cell_cont_to", "5.2", "-cell_cont_ds", "0.3", "-cell_cont_points", "3", "-cell_tw_mode", "2",
-                 "-cell_eig_shifts", "0.005,6", "-cell_cont_out", stem])
+    stem, r = cli_run
     assert r.returncode == 0, r.stdout + r.stderr
     assert "the n = 2 rate crosses zero" in r.stdout and "pitchfork: supercritical" in r.stdout, r.stdout
     rows = open(stem + ".csv").read().splitlines()
@@ -182,6 +195,25 @@ def test_cli_continue_mode2_writes_the_branch(tmp_path):
         assert 4.9 < f.attrs["lam_c"] < 5.0
         assert "fields" in f["mode2/states/0"] and np.all(np.diff(f["mode2/amp"][()]) > 0)
     assert os.path.getsize(stem + ".png") > 10000
+
+
+@pytest.mark.mpi
+def test_cli_continue_mode2_two_ranks_equal_one(cli_run, tmp_path):
+    """The same `continue -cell_tw_mode 2` on 2 ranks (the pin and amplitude rows summed over
+    the ranks, the turned critical mode scattered): every point's parameter, amplitude, R
+    range and rightmost eigenvalue equal to 1e-9 relative."""
+    stem1, r1 = cli_run
+    assert r1.returncode == 0, r1.stdout + r1.stderr
+    stem2 = str(tmp_path / "m2")
+    r = run_cli(CONT + ["-cell_cont_out", stem2], n=2)
+    assert r.returncode == 0, r.stdout + r.stderr
+    (h, a), (_, b) = _csv(stem1), _csv(stem2)
+    assert len(a) == len(b) and [x[0] for x in a] == [x[0] for x in b]
+    for c in ("m_f0", "amp", "R_min", "R_max", "eig_re", "eig_n2"):
+        k = h.index(c)
+        for x, y in zip(a, b):
+            u, v = float(x[k]), float(y[k])
+            assert (np.isnan(u) and np.isnan(v)) or abs(u - v) <= 1e-9 * max(abs(u), 1e-300), (c, u, v)
 
 
 @pytest.mark.parametrize("args, msg", [
