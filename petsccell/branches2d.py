@@ -294,7 +294,12 @@ def _continue_mode(P, argv, m, S, radial, name, lo, hi, stem, run_id, t0, info):
         info.update(lam_c=lam_c, rate_slope=slope)
         _say(f"branch point: {name} = {lam_c:.10g} (the n = {N} rate crosses zero, d rate/d {name} = {slope:+.4e})")
         A1 = P.tw_amp or 0.01 * m.model.steady_phase().length
+        zc = pc.indicators[key + "_c"]
         try:
+            if abs(zc.imag) > 1e-9:            # (a real eigenvalue's imaginary part is 0 or round-off)
+                raise ContinuationError(f"the n = {N} rate crosses zero as a complex pair ({zc.real:+.3e} "
+                                        f"{zc.imag:+.3e}i: a Hopf bifurcation), where no stationary state "
+                                        f"branches off")
             SW, first = mode_start(S.m.model, pc.X, S.m, S._transient_model(), vec, lam_c, name, N, [A1, 2 * A1],
                                    log=_say)
             _shifts(SW, P)

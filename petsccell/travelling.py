@@ -959,6 +959,7 @@ def locate_crossing(S, a, b, tol=1e-4, max_it=20, log=None, n=1):
     lc, p, spec, i, fc = best
     if log:
         log(f"  branch point: bracket ({la:.10g}, {lb:.10g}), rates ({fa:+.3e}, {fb:+.3e})")
+    p.indicators[f"eig_n{n}_c"] = complex(spec["regular"][i])      # the critical eigenvalue (complex: a Hopf)
     vec = spec["vectors"][i].copy()
     for v in spec["vectors"]:
         v.destroy()

@@ -216,6 +216,19 @@ def test_cli_continue_mode2_two_ranks_equal_one(cli_run, tmp_path):
             assert (np.isnan(u) and np.isnan(v)) or abs(u - v) <= 1e-9 * max(abs(u), 1e-300), (c, u, v)
 
 
+def test_cli_a_hopf_crossing_starts_no_stationary_branch(tmp_path):
+    """The Keller-Segel cell's n = 2 rate crosses zero as a complex pair (P = 1.18 on 8 x 16,
+    -7.6e-5 - 1.26i at the crossing): continue says so and writes the radial branch only."""
+    stem = str(tmp_path / "ks")
+    r = run_cli(["continue", "-options_file", os.path.join(ROOT, "options", "keller_segel.opts"), "-cell_Nr", "8",
+                 "-cell_Nphi", "16", "-cell_ks_P", "1.0", "-cell_cont_param", "ks_P", "-cell_cont_to", "1.5",
+                 "-cell_cont_ds", "0.2", "-cell_cont_points", "6", "-cell_tw_mode", "2", "-cell_cont_out", stem])
+    assert r.returncode == 0, r.stdout + r.stderr
+    assert "crosses zero as a complex pair" in r.stdout and "Hopf" in r.stdout, r.stdout
+    rows = open(stem + ".csv").read().splitlines()
+    assert any(x.startswith("radial,") for x in rows) and not any(x.startswith("mode2,") for x in rows)
+
+
 @pytest.mark.parametrize("args, msg", [
     (["continue", "-options_file", OPTS, "-cell_tw_mode", "0", "-cell_cont_param", "m_f0", "-cell_cont_to", "5"],
      "-cell_tw_mode"),
