@@ -447,6 +447,12 @@ class Simulation:
             ts_defaults.update({"snes_fd_color": ""})
         with ts_defaults, self.ksp_options:      # read now, then out of the database again
             ts.setFromOptions()
+        # a linear solve whose solution is not finite (its right-hand side the residual at an
+        # inadmissible BDF predictor, set to NaN: -snes_type ksponly takes no norm before the
+        # solve) fails the SNES (KSP_DIVERGED_NANORINF -> SNES_DIVERGED_LINEAR_SOLVE), so that
+        # TS retries the step with a smaller one instead of stopping with PETSc error 72 in
+        # its error norm
+        snes.getKSP().setPostSolve(self._ksp_finite)
         atol, rtol = ts.getTolerances()
         if np.isscalar(atol):
             av = m.scale_vector(m.createGlobalVec())
@@ -590,6 +596,11 @@ class Simulation:
         if self.failure:
             raise SimulationError(self.failure)
         return stats
+
+    def _ksp_finite(self, ksp, b, x):
+        ok = bool(np.isfinite(x.getArray(readonly=True)).all())
+        if not self.dae.layout.all(ok):
+            ksp.setConvergedReason(PETSc.KSP.ConvergedReason.DIVERGED_NANORINF)
 
     def _remove_output(self):
         import os

@@ -243,3 +243,15 @@ def test_batched_finiteness_check():
     np.testing.assert_array_equal(_finite_batch(F, G, 4), [False, True, False, False])
     big = {"a": np.full((2, 3), 1e308)}
     np.testing.assert_array_equal(_finite_batch(big, {}, 2), [True, True])
+
+
+def test_one_newton_step_survives_an_inadmissible_predictor():
+    """-snes_type ksponly takes no residual norm before its linear solve: at an inadmissible
+    BDF predictor (the residual NaN) the solution was NaN and TS stopped with PETSc error 72
+    in its error norm (simplified model, N = 200, -ts_rtol 1e-3, at t = 33.7 min).  The KSP's
+    post-solve check fails the SNES instead, and TS retries with a smaller step."""
+    sim, st = _run("simplified.opts", ["-cell_N", "200", "-cell_bdf_adapt_order", "1", "-cell_jacobian_reuse", "10",
+                                       "-cell_output_dt", "1500"],
+                   petsc={"snes_type": "ksponly", "ts_rtol": "1e-3", "ts_atol": "1e-3"})
+    assert st["final_t"] == pytest.approx(1500.0) and st["snes_failures"] >= 1
+    assert np.isfinite(st["final_v_b"]) and abs(st["final_v_b"] + 0.0181) < 1e-3     # the polarized state
