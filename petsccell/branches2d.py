@@ -9,6 +9,9 @@ travelling-wave branch (petsccell.travelling; docs/travelling.md).
 ``continue`` writes <stem>.csv (one row per point: branch radial | wave), <stem>.h5 (the
 same columns per branch, the wave states, the branch point and type) and <stem>.png
 (speed against the parameter, stable solid, unstable dashed; shapes at three wave points).
+With ``-cell_tw_mode N`` (N >= 2) the switch is at the crossing of the mode-N rate to the
+stationary states of N-fold symmetry (branch ``mode<N>``, parametrized first by the
+amplitude ``-cell_tw_amp``; docs/travelling.md, "The stationary states of angular mode n >= 2").
 """
 from __future__ import annotations
 
