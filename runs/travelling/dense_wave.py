@@ -3,7 +3,9 @@ Jacobian pair, numpy, `arraycore.mode_rates` at sigma = 0.05): the check of the 
 rightmost eigenvalues (docs/travelling.md §7).  Steady states; 1 rank; 8 x 16: 1668 unknowns,
 ~7 s per wave; 16 x 32: 6600 unknowns, ~10-20 min.
 
-    OMP_NUM_THREADS=1 .venv/bin/python runs/travelling/dense_wave.py BRANCH.h5 I[,J,...] -- OPTIONS...
+    OMP_NUM_THREADS=1 .venv/bin/python runs/travelling/dense_wave.py BRANCH.h5 I[,J,...] [--tag mode2] -- OPTIONS...
+
+(--tag: the branch of the file, default wave; mode<N> for the stationary states of -cell_tw_mode N)
 """
 import sys, time
 import numpy as np
@@ -12,10 +14,12 @@ study.init()
 from petsccell.branches2d import read_wave, wave_on_grid
 from petsccell.arraycore import mode_rates
 path, idx, opts = sys.argv[1], [int(x) for x in sys.argv[2].split(",")], sys.argv[sys.argv.index("--") + 1:]
+head = sys.argv[:sys.argv.index("--")]
+tag = head[head.index("--tag") + 1] if "--tag" in head else "wave"
 for i in idx:
     t0 = time.time()
-    name, lam = read_wave(path, i)[:2]
-    _P, _w, tm, X = wave_on_grid(path, i, opts)
+    name, lam = read_wave(path, i, tag)[:2]
+    _P, _w, tm, X = wave_on_grid(path, i, opts, tag=tag)
     Xd = X.duplicate(); Xd.set(0.0)
     J0, J1 = tm.jacobian_duplicate(), tm.jacobian_duplicate()
     tm.eval_jacobian(0.0, X, Xd, 0.0, J0)
