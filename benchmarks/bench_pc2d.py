@@ -92,8 +92,13 @@ CONFIGS = {
                       **_on("myosin", LU_MUMPS), **_on("edge", LU_MUMPS)}, [], None),
     "schur": ("-cell_solver fieldsplit_schur: transport (ILU) | constraint (flow + myosin; Schur selfp, LU)",
               {}, ["-cell_solver", "fieldsplit_schur"], None),
+    "direct": ("-cell_solver fieldsplit_symmetric_direct: the core's exact blocks (MUMPS on every block), any ranks",
+               {}, ["-cell_solver", "fieldsplit_symmetric_direct"], None),
 }
 QUICK_CONFIGS = ("today", "sym-LU", "rec")
+# with the core's default reset: "today", and the core's own exact-block solver (its sub-solver
+# options live in the options database, so the reset keeps them; any number of ranks)
+RESET_CONFIGS = ("today", "direct")
 
 
 # ------------------------------------------------------------------ the flow hook ----
@@ -212,7 +217,7 @@ def worker(nr, nphi, minutes, config, log_view):
     from petsccell import params
     from petsccell.run import Simulation
     what, petsc, cell, hook = CONFIGS[config]
-    cell = list(cell) + ["-cell_pc_reset", "1" if config == "today" else "0"]
+    cell = list(cell) + ["-cell_pc_reset", "1" if config in RESET_CONFIGS else "0"]
     db = PETSc.Options()
     for k, v in petsc.items():
         db.setValue(k, v)
