@@ -153,11 +153,11 @@ def main(argv=None):
     Ys = [Xs.copy() for _ in range(8)]
 
     def batch8():
-        sim._write_batch([(1.0 + 0.1 * i, sim.dae.gather(Y)) for i, Y in enumerate(Ys)])
+        sim._write_batch([(1.0 + 0.1 * i, Y.getArray(readonly=True).copy()) for i, Y in enumerate(Ys)])
     rr = best({"record at a step's end (Simulation._write)": (clear, lambda: sim._write(1.0, Xs), n),
-               "record within a step, per record of a batch of 8 (Simulation._write_batch)":
+               "record within a step, per record of a batch of 8 (Simulation._write_batch, its gather included)":
                    (clear, batch8, max(1, n // 8))}, rounds)
-    rr["record within a step, per record of a batch of 8 (Simulation._write_batch)"] /= 8
+    rr["record within a step, per record of a batch of 8 (Simulation._write_batch, its gather included)"] /= 8
     r.update(rr)
 
     # set-up

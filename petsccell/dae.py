@@ -82,6 +82,7 @@ class DAE:
         self.dof = len(self.fields)
         self.fidx = {f.name: i for i, f in enumerate(self.fields)}
         self._gather_cuts = None      # (field name, index into the gathered points), made at the first gather
+        self._nat_perm = None         # the natural order of the vector entries (gather_many), at its first call
         self.gidx = {g.name: k for k, g in enumerate(self.globals)}
         self.grid = model.grid()
         self.layout = L = DMDALayout(self.grid, [f.name for f in self.fields], len(self.globals), self.comm)
@@ -151,6 +152,32 @@ class DAE:
                                         + (self.fidx[fl.name],)) for fl in self.fields]
         f = {name: pts[ix] for name, ix in cut}
         return f, {g.name: float(gv[k]) for k, g in enumerate(self.globals)}
+
+    def gather_many(self, arrays):
+        """On rank 0: the records of ``arrays`` (this rank's entries of n state vectors, as
+        numpy arrays) as (field name -> natural-order array with the records on a first
+        axis, global name -> array over the records); None elsewhere.  Collective: one
+        gather of the stacked local entries, not one scatter per record."""
+        L = self.layout
+        A = np.stack(arrays) if len(arrays) else np.zeros((0, self.nloc))
+        if L.size > 1:
+            parts = L.mpi.gather(A, root=0)
+            A = np.concatenate(parts, axis=1) if L.rank == 0 else None
+        perm = self._nat_perm
+        if perm is None:
+            perm = self._nat_perm = L.natural_permutation()          # (collective, once)
+        if L.rank != 0:
+            return None
+        n = A.shape[0]
+        N = A[:, perm]
+        pts = N[:, :self.nda].reshape((n,) + tuple(self.grid.shape) + (self.dof,))
+        cut = self._gather_cuts
+        if cut is None:
+            cut = self._gather_cuts = [(fl.name, tuple(slice(0, m) for m in self.grid.location_shape(fl.loc))
+                                        + (self.fidx[fl.name],)) for fl in self.fields]
+        F = {name: np.ascontiguousarray(pts[(slice(None),) + ix]) for name, ix in cut}   # (sums as per record)
+        G = {g.name: N[:, self.nda + k] for k, g in enumerate(self.globals)}
+        return F, G
 
     def scatter(self, fields, globals_, X):
         """Fill X from natural-order arrays (each field in its location's shape; every rank

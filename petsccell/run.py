@@ -532,6 +532,7 @@ class Simulation:
         self._tprev = ts.getTime()
         self._Y = X.duplicate()
         self._D = X.duplicate()
+        self._batch_max = max(1, int(64e6 / (8.0 * m.ntot)))    # records per batch: at most ~64 MB
         self.steady = False
         self._scale = m.scale_vector(m.createGlobalVec())
         self._record(ts.getTime(), X)
@@ -714,20 +715,20 @@ class Simulation:
         self.records.append((t, head))
 
     def _write_batch(self, batch):
-        """The records interpolated within one step, [(t, gathered state)], as one batch:
-        the finiteness check, observables and diagnostics of all of them at once
-        (``Model.records_batch``), then each written and kept as ``_write`` does; the
-        records after the first that fails (non-finite, a stop reason) are dropped, as the
-        record loop stops there."""
+        """The records interpolated within one step, [(t, this rank's entries of the state)],
+        as one batch: one gather of all of them (``DAE.gather_many``), the finiteness check,
+        observables and diagnostics of all at once (``Model.records_batch``), then each
+        written and kept as ``_write`` does; the records after the first that fails
+        (non-finite, a stop reason) are dropped, as the record loop stops there."""
         if not batch:
             return
         dae = self.dae
         model = dae.model
         heads, fail = [], None
-        if batch[0][1] is not None:                  # rank 0
+        data = dae.gather_many([a for _, a in batch])
+        if data is not None:                         # rank 0
             n = len(batch)
-            F = {k: np.stack([d[0][k] for _, d in batch]) for k in batch[0][1][0]}
-            G = {k: np.array([d[1][k] for _, d in batch]) for k in batch[0][1][1]}
+            F, G = data
             ok = _finite_batch(F, G, n)
             obs, diag = model.records_batch(F, G, n)
             own_stop = type(model).stop_reason is not Model.stop_reason
@@ -735,7 +736,9 @@ class Simulation:
             dt = ts.getTimeStep() if ts is not None else float("nan")
             scal = [k for k, v in diag.items() if np.ndim(v) == 1]
             hv = obs[model.headline]
-            for i, (t, (f, g)) in enumerate(batch):
+            for i, (t, _) in enumerate(batch):
+                f = {k: a[i] for k, a in F.items()}
+                g = {k: float(a[i]) for k, a in G.items()}
                 if not ok[i]:
                     fail = f"non-finite state at t = {t:.6g} min"
                 elif own_stop:
@@ -757,6 +760,17 @@ class Simulation:
     def _record(self, t, X):
         self._write(t, X)
         self._next_out = t + self.P.output_dt
+
+    def _stop_requested(self, ts):
+        """True (on every rank: collective on more than one) if SIGINT/SIGTERM arrived: the
+        run stops after this step (as the post-step does), its remaining records skipped."""
+        sig = STOP["signal"]
+        if self.comm.getSize() > 1:
+            sig = self.comm.tompi4py().allreduce(sig, op=MPI.MAX)
+        if sig:
+            self.stopped_by = sig
+            ts.setConvergedReason(PETSc.TS.ConvergedReason.CONVERGED_USER)
+        return bool(sig)
 
     def _poststep(self, ts):
         """Steady-state criterion (max relative rate of change below -cell_steady_tol on two
@@ -830,7 +844,14 @@ class Simulation:
         if step == 0:
             return
         eps = 1e-9 * max(1.0, abs(t))
+        if self.stopped_by:
+            # a stop request (SIGINT/SIGTERM): no more records between steps, so that the run
+            # stops at once however many records a step spans; run() writes the state at
+            # the stop time as the last record
+            return
         batch = []        # the records interpolated within this step (``_write_batch``)
+        every = 1 if self.comm.getSize() == 1 else 256    # how often the record loop asks for a stop
+        n = 0
         while self.failure is None and self._next_out <= t + eps:
             if abs(self._next_out - t) <= eps:
                 self._write_batch(batch)
@@ -838,9 +859,15 @@ class Simulation:
                 if self.failure is None:
                     self._write(t, X)
             elif not P.output_project:
+                n += 1
+                if n % every == 0 and self._stop_requested(ts):
+                    break
                 # the BDF interpolant of all unknowns (accurate to the integration tolerance)
                 ts.interpolate(self._next_out, self._Y)
-                batch.append((self._next_out, self.dae.gather(self._Y)))
+                batch.append((self._next_out, self._Y.getArray(readonly=True).copy()))
+                if len(batch) >= self._batch_max:     # (bounded memory: a long step, dense records)
+                    self._write_batch(batch)
+                    batch = []
             else:
                 # -cell_output_project: the interpolant's algebraic unknowns projected back
                 # onto the constraints at that time (one Newton solve per record)
