@@ -174,6 +174,16 @@ def solve_2d(P, argv):
     return p
 
 
+def _crossing(radial, key):
+    """The first pair of consecutive points of the radial branch between which the rate
+    ``key`` (an indicator: eig_n1, eig_nN) changes sign, or None."""
+    for a, b in zip(radial[:-1], radial[1:]):
+        fa, fb = a.indicators.get(key, np.nan), b.indicators.get(key, np.nan)
+        if np.isfinite(fa) and np.isfinite(fb) and np.sign(fa) != np.sign(fb):
+            return a, b
+    return None
+
+
 def continue_2d(P, argv):
     """Radial branch from the start state to -cell_cont_to, its n = 1 branch point, the
     travelling-wave branch from there (module header)."""
@@ -228,12 +238,7 @@ def continue_2d(P, argv):
     if N >= 2:
         return _continue_mode(P, argv, m, S, radial, name, lo, hi, stem, run_id, t0, info)
     wave, folds = [], []
-    cross = None
-    for a, b in zip(radial[:-1], radial[1:]):
-        fa, fb = a.indicators.get("eig_n1", np.nan), b.indicators.get("eig_n1", np.nan)
-        if np.isfinite(fa) and np.isfinite(fb) and np.sign(fa) != np.sign(fb):
-            cross = (a, b)
-            break
+    cross = _crossing(radial, "eig_n1")
     if cross is None:
         _say(f"no n = 1 crossing on the radial branch in [{lo:g}, {hi:g}]")
     else:
@@ -284,12 +289,7 @@ def _continue_mode(P, argv, m, S, radial, name, lo, hi, stem, run_id, t0, info):
     tag = f"mode{N}"
     info["tw_mode"] = N
     branch, folds, SW = [], [], None
-    cross = None
-    for a, b in zip(radial[:-1], radial[1:]):
-        fa, fb = a.indicators.get(key, np.nan), b.indicators.get(key, np.nan)
-        if np.isfinite(fa) and np.isfinite(fb) and np.sign(fa) != np.sign(fb):
-            cross = (a, b)
-            break
+    cross = _crossing(radial, key)
     if cross is None:
         _say(f"no n = {N} crossing on the radial branch in [{lo:g}, {hi:g}]")
     else:

@@ -967,29 +967,45 @@ def locate_crossing(S, a, b, tol=1e-4, max_it=20, log=None, n=1):
     return lc, p, vec, slope
 
 
+def _first_points(SW, Xw, values, first, solve, describe, log=None):
+    """The first points of a branch switch, each with one quantity held at ``values[k]``
+    (a speed, an amplitude) and the parameter free: the guess ``first(value)`` for the
+    first, then linear in the held value from the radial state Xw and the last point.
+    ``solve(Y, value)`` -> point; ``describe(value, point)``: the log line.  Xw is destroyed."""
+    pts = []
+    for k, x in enumerate(values):
+        if k == 0:
+            Y = first(x)
+        else:
+            Y = Xw.copy()
+            Y.scale(1.0 - x / values[k - 1])
+            Y.axpy(x / values[k - 1], pts[-1].X)
+        q = solve(Y, x)
+        Y.destroy()
+        pts.append(q)
+        if log:
+            log(describe(x, q))
+    Xw.destroy()
+    return pts
+
+
+def _switch_solver(ww, src, Xr_src, param, cls=None):
+    """(solver over ``ww``, the radial state in ``ww``'s layout, its targets set)."""
+    Xw = transfer(src, Xr_src, ww)
+    ww.set_targets(Xw)
+    return (cls or WaveSolver)(ww, param=param), Xw
+
+
 def wave_start(model_at_c, Xr_src, src, tdae, vec, lam_c, param, speeds, log=None, cls=None):
     """The first travelling waves at the given small speeds, from the radial state at the
     branch point plus the critical mode (the branch's tangent there); each solve holds the
     speed and finds the parameter.  Returns (solver, points)."""
     ww = WaveDAE(model_at_c, src.comm, rotation=True)
-    Xw = transfer(src, Xr_src, ww)
-    ww.set_targets(Xw)
-    SW = (cls or WaveSolver)(ww, param=param)
+    SW, Xw = _switch_solver(ww, src, Xr_src, param, cls)
     SW.set_param(lam_c)
-    pts = []
-    for k, V in enumerate(speeds):
-        if k == 0:
-            Y = radial_guess(ww, tdae, Xw, vec, V)
-        else:                              # linear in V from the radial state and the last wave
-            Y = Xw.copy()
-            Y.scale(1.0 - V / speeds[k - 1])
-            Y.axpy(V / speeds[k - 1], pts[-1].X)
-        q = SW.solve_at_speed(Y, V)
-        Y.destroy()
-        pts.append(q)
-        if log:
-            log(f"  wave at speed {V:.4g}: {param} = {q.lam:.10g} ({q.newton_its} Newton iterations)")
-    Xw.destroy()
+    pts = _first_points(SW, Xw, speeds, lambda V: radial_guess(ww, tdae, Xw, vec, V), SW.solve_at_speed,
+                        lambda V, q: f"  wave at speed {V:.4g}: {param} = {q.lam:.10g} ({q.newton_its} Newton "
+                                     f"iterations)", log)
     return SW, pts
 
 
@@ -1026,25 +1042,12 @@ def mode_start(model_at_c, Xr_src, src, tdae, vec, lam_c, param, n, amps, log=No
     the rotation pinned by the sin(n phi) coefficient = 0 (``WaveDAE(pin_mode=n)``; the speed
     is 0 by the n-fold symmetry).  Returns (solver, points)."""
     ww = WaveDAE(model_at_c, src.comm, rotation=True, pin_mode=n)
-    Xw = transfer(src, Xr_src, ww)
-    ww.set_targets(Xw)
-    SW = (cls or WaveSolver)(ww, param=param)
+    SW, Xw = _switch_solver(ww, src, Xr_src, param, cls)
     SW.track_modes = (1, n)
     SW.set_param(lam_c)
-    pts = []
-    for k, a in enumerate(amps):
-        if k == 0:
-            Y = mode_guess(ww, tdae, Xw, vec, a)
-        else:                              # linear in a from the radial state and the last state
-            Y = Xw.copy()
-            Y.scale(1.0 - a / amps[k - 1])
-            Y.axpy(a / amps[k - 1], pts[-1].X)
-        q = SW.solve_at_amplitude(Y, a)
-        Y.destroy()
-        pts.append(q)
-        if log:
-            log(f"  mode-{n} state at amplitude {a:.4g}: {param} = {q.lam:.10g} ({q.newton_its} Newton iterations)")
-    Xw.destroy()
+    pts = _first_points(SW, Xw, amps, lambda a: mode_guess(ww, tdae, Xw, vec, a), SW.solve_at_amplitude,
+                        lambda a, q: f"  mode-{n} state at amplitude {a:.4g}: {param} = {q.lam:.10g} "
+                                     f"({q.newton_its} Newton iterations)", log)
     return SW, pts
 
 

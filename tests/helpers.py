@@ -119,3 +119,24 @@ def fd_check_at(dae, f, g, fd, gd, t=0.3, shift=3.0):
     dae.scatter(f, g, X)
     dae.scatter(fd, gd, Xd)
     return check_jacobian(dae, t, X, Xd, shift)
+
+
+def perturbed_wave_state(w, seed, omega=0.3, theta_range=None):
+    """A state of the wave DAE ``w`` off its initial state (every field and global
+    perturbed by a few per cent of its scale, seeded; theta clipped to ``theta_range`` if
+    given; the rotation rate ``omega``), its targets set: (X, Xdot = 0) for a Jacobian check."""
+    X = w.createGlobalVec()
+    w.initial_state(X)
+    rng = np.random.default_rng(seed)
+    f, g = w.gather(X)
+    sc = w.field_scales()
+    f = {k: a + 0.02 * sc.get(k, 1.0) * rng.uniform(-1, 1, a.shape) for k, a in f.items()}
+    if theta_range is not None and "theta" in f:
+        f["theta"] = np.clip(f["theta"], *theta_range)
+    g = {k: v + 0.05 * sc.get(k, 1.0) * rng.uniform(-1, 1) for k, v in g.items()}
+    g["omega"] = omega
+    w.scatter(f, g, X)
+    w.set_targets(X)
+    Xd = X.duplicate()
+    Xd.set(0.0)
+    return X, Xd

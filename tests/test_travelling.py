@@ -15,7 +15,7 @@ import pytest
 from petsc4py import PETSc
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
-from helpers import MPIEXEC, ROOT, clean_env, run_cli  # noqa: E402
+from helpers import MPIEXEC, ROOT, clean_env, perturbed_wave_state, run_cli  # noqa: E402
 
 from petsccell import keller_segel as ks  # noqa: E402
 from petsccell import params  # noqa: E402
@@ -121,20 +121,7 @@ def test_extended_jacobian_against_fd_one_rank():
               __import__("petsccell.cell2d", fromlist=["Cell2D"]).Cell2D(
                   params.build({"model": "cell2d", "Nr": 4, "Nphi": 8, "perturb_sym": 0.1}))):
         w = WaveDAE(m, PETSc.COMM_SELF, rotation=True)
-        X = w.createGlobalVec()
-        w.initial_state(X)
-        rng = np.random.default_rng(3)
-        f, g = w.gather(X)
-        sc = w.field_scales()
-        f = {k: a + 0.02 * sc.get(k, 1.0) * rng.uniform(-1, 1, a.shape) for k, a in f.items()}
-        if "theta" in f:
-            f["theta"] = np.clip(f["theta"], 1e-2, 0.5)
-        g = {k: v + 0.05 * sc.get(k, 1.0) * rng.uniform(-1, 1) for k, v in g.items()}
-        g["omega"] = 0.3
-        w.scatter(f, g, X)
-        w.set_targets(X)
-        Xd = X.duplicate()
-        Xd.set(0.0)
+        X, Xd = perturbed_wave_state(w, 3, theta_range=(1e-2, 0.5))
         A, D = check_jacobian(w, 0.0, X, Xd, 0.0)
         err = np.linalg.norm(A - D) / np.linalg.norm(D)
         assert err < 1e-6, (m.name, err)

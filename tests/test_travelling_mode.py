@@ -13,7 +13,7 @@ import pytest
 from petsc4py import PETSc
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
-from helpers import ROOT, run_cli  # noqa: E402
+from helpers import ROOT, perturbed_wave_state, run_cli  # noqa: E402
 
 from petsccell import keller_segel as ks  # noqa: E402
 from petsccell import params, study  # noqa: E402
@@ -142,18 +142,7 @@ def test_pin_row_jacobian_against_fd():
                                          "ks_gamma": 0.05, "ks_frame_relax": 1.0, "ks_amp": 0.1, "ks_mode": 2}))
     w = WaveDAE(m, PETSc.COMM_SELF, pin_mode=2)
     assert w.rotation
-    X = w.createGlobalVec()
-    w.initial_state(X)
-    rng = np.random.default_rng(5)
-    f, g = w.gather(X)
-    sc = w.field_scales()
-    f = {k: a + 0.02 * sc.get(k, 1.0) * rng.uniform(-1, 1, a.shape) for k, a in f.items()}
-    g = {k: v + 0.05 * sc.get(k, 1.0) * rng.uniform(-1, 1) for k, v in g.items()}
-    g["omega"] = 0.3
-    w.scatter(f, g, X)
-    w.set_targets(X)
-    Xd = X.duplicate()
-    Xd.set(0.0)
+    X, Xd = perturbed_wave_state(w, 5)
     A, D = check_jacobian(w, 0.0, X, Xd, 0.0)
     assert np.linalg.norm(A - D) / np.linalg.norm(D) < 1e-6
     io, iv = w.global_index("omega"), w.global_index("V_y")
